@@ -1,0 +1,63 @@
+"""sdh-control: the controller library for a Schunk Dextrous Hand-style gripper.
+
+Pure Pinocchio/numpy; it never imports pybullet. It consumes measurements (joint positions
+and velocities, tactile pad readings) and returns joint torques, so the same code can drive
+the simulator in ``sim`` or a real hand. Conventions: ``docs/conventions.md``.
+"""
+
+from sdh_control.computed_torque import (
+    ComputedTorque,
+    CTGains,
+    CTResult,
+    ObjectModel,
+    combined_dynamics,
+    grip_internal_force,
+)
+from sdh_control.grasp import (
+    PLANAR_ROWS,
+    ForceBounds,
+    GraspQuality,
+    contact_rotation,
+    force_bounds,
+    gqm_percent,
+    gqm_percent_comb,
+    grasp_matrix,
+    grasp_quality,
+    hand_object_jacobian,
+    in_friction_cone,
+    planar_grasp_matrix,
+    time_above,
+)
+from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
+from sdh_control.model import FINGER_JOINTS, PAD_FRAMES, HandModel, JointLimits, PadPoint
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "FINGER_JOINTS",
+    "PAD_FRAMES",
+    "PLANAR_ROWS",
+    "CTGains",
+    "CTResult",
+    "ComputedTorque",
+    "ForceBounds",
+    "GraspKinematics",
+    "GraspQuality",
+    "HandModel",
+    "JointLimits",
+    "ObjectModel",
+    "PadPoint",
+    "combined_dynamics",
+    "contact_rotation",
+    "force_bounds",
+    "gqm_percent",
+    "gqm_percent_comb",
+    "grasp_kinematics",
+    "grasp_matrix",
+    "grasp_quality",
+    "grip_internal_force",
+    "hand_object_jacobian",
+    "in_friction_cone",
+    "planar_grasp_matrix",
+    "time_above",
+]

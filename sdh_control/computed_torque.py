@@ -1,0 +1,320 @@
+"""Low-level computed-torque control of the grasped object (thesis 4-2, eq. 4-21, 4-22).
+
+The law regulates the object pose ``x = (x, z, phi)`` (world, planar; ``phi`` about the plane
+normal ``-y``) to a desired pose held fixed in the palm frame::
+
+    F~  = M~(q) (xdd_d - Kd e_dot - Kp e) + C~ x_dot + N~,     e = x - x_d       (4-21)
+    tau = J_h^T G^+ F~ + J_h^T f_int(f_n,ref)                                   (4-22)
+
+It is evaluated *RNEA-based* (:meth:`ComputedTorque.compute`): the desired object
+acceleration gives, through the fundamental grasping constraint, the finger joint
+accelerations; ``pin.rnea`` with the carriage (palm) acceleration gives the finger torques
+``tau_g``; the object model gives the object wrench ``W_o``; then
+``F~ = G J_h^-T tau_g + W_o``. This equals the combined-dynamics form of eq. 3-74 to 3-79
+(:func:`combined_dynamics`, palm at rest) and feeds forward the trajectory's inertial loads
+when the palm accelerates. The gripping force enters only through ``f_int``, which lies in
+the null space of ``G``: it squeezes without pushing the object.
+
+The object model (mass, size) is the controller's own nominal model: it never sees the true
+item (thesis requirement G7).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics, perp
+from sdh_control.model import HandModel, PadPoint
+
+__all__ = [
+    "ObjectModel",
+    "CTGains",
+    "CTResult",
+    "ComputedTorque",
+    "combined_dynamics",
+    "object_dynamics",
+    "wrap_angle",
+    "grip_internal_force",
+]
+
+
+def _positive_finite(value: float, name: str) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to [-pi, pi) [rad]."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    """The controller's nominal object: a solid ball by default (thesis nominal ball).
+
+    Attributes
+    ----------
+    mass_kg: nominal mass [kg] (0.25, the nominal ball).
+    radius_m: nominal radius [m] (0.05).
+    inertia_kg_m2: rotational inertia about the plane normal [kg m^2]; default that of a
+        solid sphere, 2/5 m r^2.
+    """
+
+    mass_kg: float = 0.25
+    radius_m: float = 0.05
+    inertia_kg_m2: float | None = None
+
+    def __post_init__(self) -> None:
+        _positive_finite(self.mass_kg, "mass_kg")
+        _positive_finite(self.radius_m, "radius_m")
+        if self.inertia_kg_m2 is None:
+            object.__setattr__(self, "inertia_kg_m2", 0.4 * self.mass_kg * self.radius_m**2)
+        _positive_finite(self.inertia_kg_m2, "inertia_kg_m2")
+
+    @property
+    def mass_matrix(self) -> np.ndarray:
+        """Planar ``M_o = diag(m, m, I)`` (thesis eq. 3-72, planar rows)."""
+        return np.diag([self.mass_kg, self.mass_kg, self.inertia_kg_m2])
+
+
+@dataclass(frozen=True)
+class CTGains:
+    """Computed-torque gains on the object pose error.
+
+    Attributes
+    ----------
+    kp: proportional gain [1/s^2], scalar or one per axis (x, z, rot).
+    kd: derivative gain [1/s], scalar or one per axis.
+    Thesis values: demo Kp 100, Kd 10; nominal-ball optimum 500/500; inventory 100/500.
+    """
+
+    kp: float | tuple[float, float, float] = 100.0
+    kd: float | tuple[float, float, float] = 500.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd"):
+            arr = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (3,))
+            if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise ValueError(f"{name} must be finite and non-negative, got {getattr(self, name)!r}")
+
+    @property
+    def kp_vec(self) -> np.ndarray:
+        return np.broadcast_to(np.asarray(self.kp, dtype=float), (3,)).copy()
+
+    @property
+    def kd_vec(self) -> np.ndarray:
+        return np.broadcast_to(np.asarray(self.kd, dtype=float), (3,)).copy()
+
+
+@dataclass(frozen=True)
+class CTResult:
+    """One evaluation of the computed-torque law.
+
+    Attributes
+    ----------
+    tau_nm: finger torques after saturation at the joint torque limits [N m] (4,).
+    tau_unsaturated_nm: before saturation [N m] (4,).
+    tau_grip_nm: the gripping-force part ``J_h^T f_int`` [N m] (4,).
+    wrench: ``F~``, the planar object wrench the fingers must produce [N, N, N m] (3,).
+    contact_forces: planar contact forces ``G^+ F~ + f_int`` (n1, t1, n2, t2) [N] (4,).
+    acceleration_cmd: desired object acceleration ``xdd_d - Kd e_dot - Kp e`` (3,).
+    error: pose error ``e = x - x_d`` [m, m, rad] (3,).
+    saturated: True when any torque hit its limit.
+    kinematics: the grasp kinematics used (G, J_h, contact points).
+    """
+
+    tau_nm: np.ndarray
+    tau_unsaturated_nm: np.ndarray
+    tau_grip_nm: np.ndarray
+    wrench: np.ndarray
+    contact_forces: np.ndarray
+    acceleration_cmd: np.ndarray
+    error: np.ndarray
+    saturated: bool
+    kinematics: GraspKinematics = field(repr=False)
+
+
+def object_dynamics(obj: ObjectModel, acceleration: np.ndarray, gravity_z: float) -> np.ndarray:
+    """Planar object wrench ``M_o a + C_o x_dot + N_o`` (``C_o = 0`` for world-aligned planar
+    coordinates about the centre of mass; ``N_o = (0, m g, 0)``) [N, N, N m]."""
+    w = obj.mass_matrix @ np.asarray(acceleration, dtype=float)
+    w[1] -= obj.mass_kg * gravity_z
+    return w
+
+
+def grip_internal_force(kin: GraspKinematics, fn_n: float) -> np.ndarray:
+    """Planar contact forces (n1, t1, n2, t2) of a pure squeeze of total normal force
+    ``fn_n`` [N]: both fingers push along the line joining the contacts, which spans the null
+    space of the two-contact planar ``G``. For antipodal contacts (parallel pads) this is
+    ``fn/2`` along each inward normal (thesis eq. 4-22); for pads that are not parallel it
+    keeps the squeeze from pushing the item out of the grasp (a plain ``fn/2`` per normal would
+    then add a net force)."""
+    d = kin.points[1] - kin.points[0]
+    norm = math.hypot(d[0], d[2])
+    if norm < 1e-9:
+        raise ValueError("contact points coincide: no squeeze direction")
+    d = d / norm
+    f1 = kin.rotations[0][:, :2].T @ d  # finger 1 pushes towards finger 2
+    f2 = -(kin.rotations[1][:, :2].T @ d)
+    normal_sum = f1[0] + f2[0]
+    if normal_sum <= 1e-9:
+        raise ValueError("contacts face away from each other: no squeeze possible")
+    return np.concatenate((f1, f2)) * (fn_n / normal_sum)
+
+
+def _fgc_finger_accelerations(
+    model: HandModel,
+    kin: GraspKinematics,
+    obj_acc: np.ndarray,
+    obj_omega: float,
+    carriage_acc: np.ndarray,
+) -> np.ndarray:
+    """Finger joint accelerations that make the finger contact points accelerate with the
+    object's material points (the time derivative of the fundamental grasping constraint,
+    eq. 3-60): ``J qdd = a_contact - drift``, in contact-frame rows."""
+    rhs = np.empty(4)
+    for i, c in enumerate(kin.contacts):
+        r = kin.points[i] - kin.object_position
+        a_obj_point = (
+            np.array([obj_acc[0], 0.0, obj_acc[1]]) + obj_acc[2] * perp(r) - obj_omega**2 * r
+        )
+        a_rel = a_obj_point - model.point_drift(c.pad, kin.points[i])
+        rhs[2 * i : 2 * i + 2] = kin.rotations[i][:, :2].T @ a_rel
+    rhs -= kin.J_carriage @ carriage_acc
+    return np.linalg.solve(kin.J, rhs)
+
+
+class ComputedTorque:
+    """The low-level controller: object-pose computed torque plus the gripping force.
+
+    Parameters
+    ----------
+    model: the hand model (Pinocchio).
+    obj: the controller's nominal object model (never the true item).
+    gains: Kp, Kd on the object pose error.
+    """
+
+    def __init__(
+        self,
+        model: HandModel,
+        obj: ObjectModel | None = None,
+        gains: CTGains | None = None,
+    ) -> None:
+        self.model = model
+        self.obj = ObjectModel() if obj is None else obj
+        self.gains = CTGains() if gains is None else gains
+        self._kp = self.gains.kp_vec
+        self._kd = self.gains.kd_vec
+        self._effort = model.limits.effort_nm.copy()
+
+    def compute(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        contacts: tuple[PadPoint, PadPoint],
+        x: np.ndarray,
+        x_dot: np.ndarray,
+        x_d: np.ndarray,
+        x_dot_d: np.ndarray,
+        x_ddot_d: np.ndarray,
+        fn_ref_n: float,
+        carriage_acc: np.ndarray | None = None,
+    ) -> CTResult:
+        """Finger torques for the measured joints and the estimated object state.
+
+        Parameters
+        ----------
+        q, v: measured joint positions [m, rad] and velocities [m/s, rad/s] (nq,), (nv,).
+        contacts: current contact points (finger 1, finger 2), e.g. the pads' COPs.
+        x, x_dot: estimated object pose (x [m], z [m], phi [rad]) and its rate (3,), (3,).
+        x_d, x_dot_d, x_ddot_d: desired pose, rate and acceleration (3,) each.
+        fn_ref_n: reference gripping force, the sum of both normal forces [N].
+        carriage_acc: palm acceleration (x, z) [m/s^2], fed to RNEA; default zero.
+        """
+        if not (math.isfinite(fn_ref_n) and fn_ref_n >= 0):
+            raise ValueError(f"fn_ref_n must be finite and non-negative, got {fn_ref_n!r}")
+        model = self.model
+        x = np.asarray(x, dtype=float)
+        x_dot = np.asarray(x_dot, dtype=float)
+        a_c = np.zeros(2) if carriage_acc is None else np.asarray(carriage_acc, dtype=float)
+        model.update(q, v)
+        kin = grasp_kinematics(model, contacts, np.array([x[0], 0.0, x[1]]))
+        err = x - np.asarray(x_d, dtype=float)
+        err[2] = wrap_angle(err[2])
+        err_dot = x_dot - np.asarray(x_dot_d, dtype=float)
+        acc_cmd = np.asarray(x_ddot_d, dtype=float) - self._kd * err_dot - self._kp * err
+        qdd = np.zeros(model.nv)
+        qdd[model.carriage_idx] = a_c
+        qdd[model.finger_idx] = _fgc_finger_accelerations(model, kin, acc_cmd, x_dot[2], a_c)
+        tau_g = model.rnea(q, v, qdd)[model.finger_idx]
+        w_o = object_dynamics(self.obj, acc_cmd, model.gravity_world[2])
+        wrench = kin.G @ np.linalg.solve(kin.J.T, tau_g) + w_o
+        f_load = np.linalg.pinv(kin.G) @ wrench
+        f_int = grip_internal_force(kin, fn_ref_n)
+        tau_load = kin.J.T @ f_load
+        tau_grip = kin.J.T @ f_int
+        tau = tau_load + tau_grip
+        tau_sat = np.clip(tau, -self._effort, self._effort)
+        return CTResult(
+            tau_nm=tau_sat,
+            tau_unsaturated_nm=tau,
+            tau_grip_nm=tau_grip,
+            wrench=wrench,
+            contact_forces=f_load + f_int,
+            acceleration_cmd=acc_cmd,
+            error=err,
+            saturated=bool(np.any(tau_sat != tau)),
+            kinematics=kin,
+        )
+
+
+def combined_dynamics(
+    model: HandModel,
+    obj: ObjectModel,
+    q: np.ndarray,
+    v: np.ndarray,
+    contacts: tuple[PadPoint, PadPoint],
+    x: np.ndarray,
+    x_dot: np.ndarray,
+    h: float = 1e-6,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The thesis' combined dynamics (eq. 3-76 to 3-78) with the palm at rest.
+
+    Returns ``(M~, C~ x_dot, N~)`` so that ``F~ = M~ xdd + C~ x_dot + N~``::
+
+        M~ = M_o + G J^-T M_g J^-1 G^T
+        C~ = C_o + G J^-T (C_g J^-1 G^T + M_g d/dt(J^-1 G^T))
+        N~ = N_o + G J^-T N_g
+
+    ``M_g``, ``C_g``, ``N_g`` are the finger blocks of Pinocchio's CRBA, Coriolis matrix and
+    gravity; ``d/dt(J^-1 G^T)`` is a central difference of step ``h`` [s] along the motion
+    (fingers with ``v``, object with ``x_dot``; contact points fixed on the phalanges). ``v``
+    should satisfy the grasping constraint ``J v_f = G^T x_dot``. A cross-check of
+    :meth:`ComputedTorque.compute`, not a control-loop routine.
+    """
+    fi = model.finger_idx
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    x = np.asarray(x, dtype=float)
+    x_dot = np.asarray(x_dot, dtype=float)
+
+    def a_matrix(qq: np.ndarray, xx: np.ndarray) -> tuple[np.ndarray, GraspKinematics]:
+        model.update(qq, v)
+        kin = grasp_kinematics(model, contacts, np.array([xx[0], 0.0, xx[1]]))
+        return np.linalg.solve(kin.J, kin.G.T), kin
+
+    a_plus, _ = a_matrix(q + h * v, x + h * x_dot)
+    a_minus, _ = a_matrix(q - h * v, x - h * x_dot)
+    a_dot = (a_plus - a_minus) / (2 * h)
+    a0, kin = a_matrix(q, x)
+    m_g = model.mass_matrix(q)[np.ix_(fi, fi)]
+    c_g = model.coriolis_matrix(q, v)[np.ix_(fi, fi)]
+    n_g = model.gravity(q)[fi]
+    gjt = kin.G @ np.linalg.inv(kin.J.T)
+    m_t = obj.mass_matrix + gjt @ m_g @ a0
+    c_t = gjt @ (c_g @ a0 + m_g @ a_dot)
+    n_t = object_dynamics(obj, np.zeros(3), model.gravity_world[2]) + gjt @ n_g
+    return m_t, c_t @ x_dot, n_t

@@ -1,0 +1,118 @@
+"""The grasp of one object by the two fingers, right now: contacts, G, J_h and H.
+
+This joins the hand model (:mod:`sdh_control.model`) and the screw-theory grasp layer
+(:mod:`sdh_control.grasp`) for the planar two-finger grasp. One contact per finger, given as
+a :class:`~sdh_control.model.PadPoint` (the pad's centre of pressure, which moves as the item
+rolls or slides). The object frame is the grasp frame of the thesis (Fig. 3-6): its origin is
+the object's estimated centre, its axes are world-aligned, and planar quantities use the
+ordering ``(x, z, rot)`` with ``rot`` about the plane normal ``-y`` (docs/conventions.md).
+
+All matrices are in contact-frame components (normal first, then tangent), as in the thesis'
+Appendix D, with the finger joints as columns.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sdh_control.grasp import (
+    contact_rotation,
+    grasp_quality,
+    hand_object_jacobian,
+    planar_grasp_matrix,
+    GraspQuality,
+)
+from sdh_control.model import HandModel, PadPoint
+
+__all__ = ["GraspKinematics", "grasp_kinematics", "perp"]
+
+
+def perp(r: np.ndarray) -> np.ndarray:
+    """In-plane vector ``n_p x r`` for ``r`` in world axes (x, y, z): ``r`` turned by +90 deg
+    about the plane normal ``-y``, i.e. ``(x, z) -> (-z, x)``."""
+    return np.array([-r[2], 0.0, r[0]])
+
+
+@dataclass(frozen=True)
+class GraspKinematics:
+    """Kinematics of the current two-finger grasp (contact frames, thesis Appendix D layout).
+
+    Attributes
+    ----------
+    contacts: the two pad points (finger 1, finger 2).
+    object_position: object frame origin in the world [m] (3,).
+    points: contact points in the world [m] (2, 3).
+    rotations: contact frame rotations in the world, first column the inward normal (2, 3, 3).
+    G: planar grasp matrix (3 x 4), rows (x, z, rot), columns (n1, t1, n2, t2).
+    J: planar hand Jacobian (4 x 4) in contact frames, columns the finger joints.
+    J_carriage: contact-point velocity per carriage velocity (4 x 2), contact frames.
+    """
+
+    contacts: tuple[PadPoint, PadPoint]
+    object_position: np.ndarray
+    points: np.ndarray
+    rotations: np.ndarray
+    G: np.ndarray
+    J: np.ndarray
+    J_carriage: np.ndarray
+
+    @property
+    def H(self) -> np.ndarray:
+        """Planar hand-object Jacobian ``H = (G^+)^T J_h`` (3 x 4), eq. 3-14."""
+        return hand_object_jacobian(self.G, self.J)
+
+    def quality(self) -> GraspQuality:
+        """Q1, Q2 (the GQM), Q3 of the grasp (thesis 4-1-1)."""
+        return grasp_quality(self.H)
+
+    @property
+    def normals(self) -> np.ndarray:
+        """Inward contact normals in the world (2, 3)."""
+        return self.rotations[:, :, 0]
+
+    def grip_width(self) -> float:
+        """Distance between the two contact points [m]."""
+        return float(np.linalg.norm(self.points[1] - self.points[0]))
+
+
+def grasp_kinematics(
+    model: HandModel,
+    contacts: tuple[PadPoint, PadPoint],
+    object_position: np.ndarray | None = None,
+) -> GraspKinematics:
+    """Grasp kinematics for the configuration of the last ``model.update(q, v)``.
+
+    Parameters
+    ----------
+    model: the hand model, already updated with the measured joints.
+    contacts: the contact on finger 1 and on finger 2 (pad points, e.g. the pads' COPs).
+    object_position: object frame origin [m]; default the midpoint of the two contacts (the
+        thesis' choice, Fig. 3-6), which is also what the estimator uses for a gripped item.
+    """
+    if contacts[0].finger != 1 or contacts[1].finger != 2:
+        raise ValueError("contacts must be (a finger-1 pad point, a finger-2 pad point)")
+    points = np.array([model.pad_point_world(c) for c in contacts])
+    if object_position is None:
+        object_position = 0.5 * (points[0] + points[1])
+    object_position = np.asarray(object_position, dtype=float)
+    rotations = np.array([contact_rotation(model.pad_normal_world(c.pad)) for c in contacts])
+    G = planar_grasp_matrix(points - object_position, rotations)
+    J = np.zeros((4, 4))
+    Jc = np.zeros((4, 2))
+    for i, c in enumerate(contacts):
+        jac = model.point_jacobian(c.pad, points[i])  # 3 x nv, world axes
+        in_contact = rotations[i][:, :2].T @ jac  # (normal, tangent) rows
+        cols = model.finger_columns(c.finger)
+        J[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = in_contact[:, cols]
+        Jc[2 * i : 2 * i + 2] = in_contact[:, model.carriage_idx]
+    return GraspKinematics(
+        contacts=contacts,
+        object_position=object_position,
+        points=points,
+        rotations=rotations,
+        G=G,
+        J=J,
+        J_carriage=Jc,
+    )

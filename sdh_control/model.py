@@ -1,0 +1,288 @@
+"""Pinocchio model of the planar SDH on its x-z carriage.
+
+``HandModel`` wraps a ``pinocchio.Model`` built from the shipped URDF (``sdh_control.urdf``)
+and gives the quantities the controllers need, by joint and frame *name*: pad placements,
+the hand Jacobian at an arbitrary point of a pad (the contact point follows the centre of
+pressure, so it is not a fixed frame), the mass matrix, nonlinear effects, gravity, the
+Coriolis matrix and RNEA, which sees the carriage (palm) acceleration.
+
+Conventions (docs/conventions.md): ``q = [carriage_x, carriage_z, f1_proximal, f1_distal,
+f2_proximal, f2_distal]``; finger angles positive closing; world z up; pad frames with x the
+inward pad normal and y along the phalanx towards the tip.
+
+Usage pattern: call :meth:`HandModel.update` once per control step with the measured
+``q, v``; the kinematic queries (placements, Jacobians, drifts) then read the cached data.
+The dynamics methods take ``q`` (and ``v``) explicitly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+__all__ = [
+    "CARRIAGE_JOINTS",
+    "FINGER_JOINTS",
+    "PAD_FRAMES",
+    "PadPoint",
+    "JointLimits",
+    "HandModel",
+    "default_urdf_path",
+]
+
+CARRIAGE_JOINTS: tuple[str, ...] = ("carriage_x", "carriage_z")
+FINGER_JOINTS: tuple[str, ...] = ("f1_proximal", "f1_distal", "f2_proximal", "f2_distal")
+PAD_FRAMES: tuple[str, ...] = (
+    "f1_proximal_pad",
+    "f1_distal_pad",
+    "f2_proximal_pad",
+    "f2_distal_pad",
+)
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def default_urdf_path() -> Path:
+    """The shipped ``sdh_planar.urdf``: package data ``sdh_control.urdf`` when installed,
+    the checkout's ``urdf/`` folder when run from a source tree."""
+    try:
+        from sdh_control.urdf import DEFAULT_URDF
+
+        return DEFAULT_URDF
+    except ImportError:
+        return Path(__file__).resolve().parents[1] / "urdf" / "sdh_planar.urdf"
+
+
+@dataclass(frozen=True)
+class PadPoint:
+    """A point on a pad face, in the pad frame: ``(0, u, v)``.
+
+    Attributes
+    ----------
+    pad: pad frame name, one of ``PAD_FRAMES``.
+    u_m: coordinate along the phalanx, towards the tip [m].
+    v_m: coordinate across the pad [m].
+    """
+
+    pad: str
+    u_m: float
+    v_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.pad not in PAD_FRAMES:
+            raise ValueError(f"pad must be one of {', '.join(PAD_FRAMES)}, got {self.pad!r}")
+        for name in ("u_m", "v_m"):
+            if not np.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be finite, got {getattr(self, name)!r}")
+
+    @property
+    def finger(self) -> int:
+        """1 (left finger) or 2 (right finger, the thesis' thumb)."""
+        return int(self.pad[1])
+
+    @property
+    def local(self) -> np.ndarray:
+        """The point in the pad frame [m]."""
+        return np.array([0.0, self.u_m, self.v_m])
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Limits of the four finger joints, in ``FINGER_JOINTS`` order.
+
+    Attributes: ``lower_rad``, ``upper_rad`` [rad], ``velocity_rad_s`` [rad/s],
+    ``effort_nm`` [N m] (the torque limits are commonly quoted datasheet figures, unverified).
+    """
+
+    lower_rad: np.ndarray
+    upper_rad: np.ndarray
+    velocity_rad_s: np.ndarray
+    effort_nm: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("lower_rad", "upper_rad", "velocity_rad_s", "effort_nm"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.shape != (len(FINGER_JOINTS),) or not np.all(np.isfinite(arr)):
+                raise ValueError(f"{name} must be 4 finite numbers, got {arr!r}")
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if np.any(self.lower_rad >= self.upper_rad):
+            raise ValueError("lower_rad must be below upper_rad for every joint")
+        if np.any(self.velocity_rad_s <= 0) or np.any(self.effort_nm <= 0):
+            raise ValueError("velocity_rad_s and effort_nm must be positive")
+
+
+class HandModel:
+    """The planar hand: kinematics and dynamics from Pinocchio, addressed by name.
+
+    Parameters
+    ----------
+    urdf_path:
+        URDF file; default the shipped ``sdh_planar.urdf``.
+    """
+
+    def __init__(self, urdf_path: str | Path | None = None) -> None:
+        path = default_urdf_path() if urdf_path is None else Path(urdf_path)
+        if not path.is_file():
+            raise FileNotFoundError(f"URDF file not found: {path}")
+        self.urdf_path = path
+        self.model: pin.Model = pin.buildModelFromUrdf(str(path))
+        self.data: pin.Data = self.model.createData()
+        names = list(self.model.names)[1:]
+        expected = list(CARRIAGE_JOINTS + FINGER_JOINTS)
+        if names != expected:
+            raise ValueError(f"URDF joints must be {expected} in this order, got {names}")
+        self.nq = self.model.nq
+        self.nv = self.model.nv
+        self.joint_names: tuple[str, ...] = tuple(names)
+        self.carriage_idx = np.array([self.v_index(n) for n in CARRIAGE_JOINTS])
+        self.finger_idx = np.array([self.v_index(n) for n in FINGER_JOINTS])
+        self._frame_ids = {f.name: i for i, f in enumerate(self.model.frames)}
+        missing = [p for p in PAD_FRAMES if p not in self._frame_ids]
+        if missing:
+            raise ValueError(f"URDF lacks pad frames: {missing}")
+        self._pad_parent_frame = {
+            pad: self.frame_id(pad.replace("_pad", "_link")) for pad in PAD_FRAMES
+        }
+        self.gravity_world = np.array(self.model.gravity.linear)
+        fi = self.finger_idx
+        self.limits = JointLimits(
+            lower_rad=self.model.lowerPositionLimit[fi],
+            upper_rad=self.model.upperPositionLimit[fi],
+            velocity_rad_s=self.model.velocityLimit[fi],
+            effort_nm=self.model.effortLimit[fi],
+        )
+        self._q = pin.neutral(self.model)
+        self._v = np.zeros(self.nv)
+        self.update(self._q, self._v)
+
+    # ------------------------------------------------------------------ names
+    def v_index(self, joint: str) -> int:
+        """Index of a joint in ``q`` and ``v`` (all joints have one degree of freedom)."""
+        if not self.model.existJointName(joint):
+            raise KeyError(f"unknown joint {joint!r}; joints are {', '.join(self.joint_names)}")
+        return self.model.joints[self.model.getJointId(joint)].idx_v
+
+    def frame_id(self, frame: str) -> int:
+        """Pinocchio frame index by name."""
+        try:
+            return self._frame_ids[frame]
+        except KeyError:
+            raise KeyError(f"unknown frame {frame!r}") from None
+
+    def finger_of(self, joint_or_pad: str) -> int:
+        """Finger number (1 or 2) of a finger joint or pad name."""
+        if not joint_or_pad.startswith(("f1_", "f2_")):
+            raise KeyError(f"{joint_or_pad!r} is not a finger joint or pad")
+        return int(joint_or_pad[1])
+
+    def finger_columns(self, finger: int) -> np.ndarray:
+        """Indices in ``v`` of the proximal and distal joint of ``finger`` (1 or 2)."""
+        if finger not in (1, 2):
+            raise ValueError(f"finger must be 1 or 2, got {finger!r}")
+        return self.finger_idx[2 * (finger - 1) : 2 * finger]
+
+    def configuration(
+        self, carriage_xz: tuple[float, float] = (0.0, 0.0), fingers: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Build ``q`` from the carriage position [m] and the four finger angles [rad]."""
+        q = np.zeros(self.nq)
+        q[self.carriage_idx] = carriage_xz
+        if fingers is not None:
+            q[self.finger_idx] = fingers
+        return q
+
+    # ------------------------------------------------------------ kinematics
+    def update(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Forward kinematics (placements, velocities, zero-acceleration drifts) and joint
+        Jacobians for ``q`` [m, rad] and ``v`` [m/s, rad/s]; queried by the methods below."""
+        self._q = np.asarray(q, dtype=float)
+        self._v = np.zeros(self.nv) if v is None else np.asarray(v, dtype=float)
+        pin.forwardKinematics(self.model, self.data, self._q, self._v, np.zeros(self.nv))
+        pin.updateFramePlacements(self.model, self.data)
+        pin.computeJointJacobians(self.model, self.data, self._q)
+
+    def placement(self, frame: str) -> pin.SE3:
+        """World placement of a frame (after :meth:`update`)."""
+        return self.data.oMf[self.frame_id(frame)]
+
+    def pad_point_world(self, point: PadPoint) -> np.ndarray:
+        """World position [m] of a pad point (after :meth:`update`)."""
+        return self.placement(point.pad).act(point.local)
+
+    def pad_normal_world(self, pad: str) -> np.ndarray:
+        """Inward pad normal (the pad frame's x axis) in the world (after :meth:`update`)."""
+        return self.placement(pad).rotation[:, 0].copy()
+
+    def point_jacobian(self, pad: str, point_world: np.ndarray) -> np.ndarray:
+        """Linear-velocity Jacobian (3 x nv, world axes) of the material point of the pad's
+        phalanx that is at ``point_world`` [m] now: ``v_point = J v``."""
+        fid = self._pad_parent_frame[pad]
+        jac = pin.getFrameJacobian(self.model, self.data, fid, _LWA)
+        r = np.asarray(point_world, dtype=float) - self.data.oMf[fid].translation
+        return jac[:3] - pin.skew(r) @ jac[3:]
+
+    def point_velocity(self, pad: str, point_world: np.ndarray) -> np.ndarray:
+        """World velocity [m/s] of that material point (after :meth:`update` with ``v``)."""
+        return self.point_jacobian(pad, point_world) @ self._v
+
+    def point_drift(self, pad: str, point_world: np.ndarray) -> np.ndarray:
+        """Classical acceleration [m/s^2] of the material point for zero joint acceleration,
+        i.e. ``Jdot v`` (after :meth:`update` with ``v``)."""
+        fid = self._pad_parent_frame[pad]
+        r = np.asarray(point_world, dtype=float) - self.data.oMf[fid].translation
+        vel = pin.getFrameVelocity(self.model, self.data, fid, _LWA)
+        acc = pin.getFrameAcceleration(self.model, self.data, fid, _LWA)
+        w, alpha = vel.angular, acc.angular
+        v_point = vel.linear + np.cross(w, r)
+        return acc.linear + np.cross(alpha, r) + np.cross(w, v_point)
+
+    # -------------------------------------------------------------- dynamics
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia matrix M(q) (nv x nv, symmetric) [kg, kg m, kg m^2]."""
+        m = pin.crba(self.model, self.data, np.asarray(q, dtype=float))
+        return np.triu(m) + np.triu(m, 1).T
+
+    def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Coriolis, centrifugal and gravity terms h(q, v) [N, N m]."""
+        return pin.nonLinearEffects(self.model, self.data, np.asarray(q, float), np.asarray(v, float)).copy()
+
+    def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Coriolis matrix C(q, v) with ``C v = h - g`` and ``Mdot - 2C`` skew-symmetric."""
+        return pin.computeCoriolisMatrix(self.model, self.data, np.asarray(q, float), np.asarray(v, float)).copy()
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Generalised gravity g(q) [N, N m]."""
+        return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, float)).copy()
+
+    def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Inverse dynamics ``M(q) a + h(q, v)`` by RNEA; ``a`` includes the carriage
+        acceleration, so the finger torques include the palm's inertial loads."""
+        return pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(v, float), np.asarray(a, float)).copy()
+
+    def total_mass(self) -> float:
+        """Mass carried by the carriage: palm, fingers and pad frames [kg]."""
+        pin.computeSubtreeMasses(self.model, self.data)
+        return float(self.data.mass[self.model.getJointId("carriage_z")])
+
+    def summary(self) -> str:
+        """A short human-readable description of the model (used by ``python -m sdh_control``)."""
+        lim = self.limits
+        lines = [
+            f"URDF: {self.urdf_path}",
+            f"joints (q order): {', '.join(self.joint_names)}",
+            f"moving mass: {self.total_mass():.4f} kg",
+            "finger joint limits: "
+            + ", ".join(
+                f"{n} [{np.degrees(lo):.0f}, {np.degrees(hi):.0f}] deg, "
+                f"{np.degrees(vel):.0f} deg/s, {eff:.1f} N m"
+                for n, lo, hi, vel, eff in zip(
+                    FINGER_JOINTS, lim.lower_rad, lim.upper_rad, lim.velocity_rad_s, lim.effort_nm
+                )
+            ),
+            f"pad frames: {', '.join(PAD_FRAMES)}",
+        ]
+        return "\n".join(lines)

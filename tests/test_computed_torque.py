@@ -1,0 +1,165 @@
+"""Computed-torque law: thesis reference torques (section 4-2-2), RNEA form == combined
+dynamics form (eq. 3-74 to 3-79), null-space gripping force, saturation, feed-forward."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sdh_control.computed_torque import (
+    ComputedTorque,
+    CTGains,
+    ObjectModel,
+    combined_dynamics,
+    grip_internal_force,
+    wrap_angle,
+)
+from sdh_control.grasp_kinematics import grasp_kinematics
+from sdh_control.model import HandModel, PadPoint
+
+U_REF = 0.02628 - 0.005  # thesis contact point d on the distal pad
+Z_REF = -0.18544
+
+
+@pytest.fixture(scope="module")
+def hand() -> HandModel:
+    return HandModel()
+
+
+@pytest.fixture(scope="module")
+def ref_q(hand: HandModel) -> np.ndarray:
+    return hand.configuration((0, 0), [-math.pi / 4, math.pi / 4, -math.pi / 4, math.pi / 4])
+
+
+REF_CONTACTS = (PadPoint("f1_distal_pad", U_REF), PadPoint("f2_distal_pad", U_REF))
+
+
+def hold(ct: ComputedTorque, q, v, contacts, x, fn, acc=np.zeros(2)):
+    z3 = np.zeros(3)
+    return ct.compute(q, v, contacts, x, z3, x, z3, z3, fn, carriage_acc=acc)
+
+
+@pytest.mark.parametrize("fn,expected", [(0.25 * 9.81 / 1.0, [0.1072, 0.0322]), (0.25 * 9.81 / 0.5, [0.2145, 0.0645])])
+def test_gripping_torques_match_thesis(hand, ref_q, fn, expected) -> None:
+    """Thesis eq. 4-25 / 4-27: J_h^T f_n per finger for 2.45 N and 4.91 N."""
+    ct = ComputedTorque(hand, ObjectModel(0.25, 0.0769))
+    res = hold(ct, ref_q, np.zeros(6), REF_CONTACTS, np.array([0, Z_REF, 0]), fn)
+    np.testing.assert_allclose(res.tau_grip_nm, expected * 2, atol=5e-4)
+    # the squeeze lies in the null space of G: no object wrench from it
+    f_int = grip_internal_force(res.kinematics, fn)
+    np.testing.assert_allclose(res.kinematics.G @ f_int, 0.0, atol=1e-12)
+
+
+def test_object_load_torques_match_thesis(hand, ref_q) -> None:
+    """J_h^T G^+ [0, m g, 0] = [-0.0593, 0.0157] per finger (m = 0.25 kg); the thesis'
+    eq. 4-23 (-0.1727, 0.0458) adds finger weights with masses it never gives: ours (SDH
+    masses, sdh-facts.md) give the value asserted below, computed independently here."""
+    hand.update(ref_q)
+    kin = grasp_kinematics(hand, REF_CONTACTS)
+    load = kin.J.T @ np.linalg.pinv(kin.G) @ np.array([0.0, 0.25 * 9.81, 0.0])
+    np.testing.assert_allclose(load, [-0.0593, 0.0157] * 2, atol=5e-4)
+    ct = ComputedTorque(hand, ObjectModel(0.25, 0.0769))
+    res = hold(ct, ref_q, np.zeros(6), REF_CONTACTS, np.array([0, Z_REF, 0]), 0.0)
+    fingers = hand.gravity(ref_q)[hand.finger_idx]
+    expected = kin.J.T @ np.linalg.pinv(kin.G) @ (kin.G @ np.linalg.solve(kin.J.T, fingers)) + load
+    np.testing.assert_allclose(res.tau_nm, expected, atol=1e-12)
+    # symmetric grasp: both fingers get the same torques; proximal lifts (negative), distal closes
+    np.testing.assert_allclose(res.tau_nm[:2], res.tau_nm[2:], atol=1e-12)
+    assert res.tau_nm[0] < 0 < res.tau_nm[1]
+
+
+def random_grasp(hand, seed: int):
+    rng = np.random.default_rng(seed)
+    q = hand.configuration((0.0, 0.0), [-0.7 + 0.3 * rng.random(), 0.5 + 0.4 * rng.random(), -0.7 + 0.3 * rng.random(), 0.5 + 0.4 * rng.random()])
+    contacts = (PadPoint("f1_distal_pad", 0.01 + 0.03 * rng.random()), PadPoint("f2_distal_pad", 0.01 + 0.03 * rng.random()))
+    hand.update(q)
+    kin = grasp_kinematics(hand, contacts)
+    x = np.array([kin.object_position[0], kin.object_position[2], 0.2 * rng.normal()])
+    x_dot = 0.2 * rng.normal(size=3)
+    v = np.zeros(6)
+    v[hand.finger_idx] = np.linalg.solve(kin.J, kin.G.T @ x_dot)  # obeys the FGC (eq. 3-60)
+    return q, v, contacts, x, x_dot, rng.normal(size=3)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_rnea_form_equals_combined_dynamics(hand, seed) -> None:
+    q, v, contacts, x, x_dot, acc = random_grasp(hand, seed)
+    obj = ObjectModel(0.25, 0.05)
+    m_t, c_x, n_t = combined_dynamics(hand, obj, q, v, contacts, x, x_dot)
+    ct = ComputedTorque(hand, obj, CTGains(0.0, 0.0))
+    z3 = np.zeros(3)
+    res = ct.compute(q, v, contacts, x, x_dot, x, x_dot, acc, 1.0)
+    np.testing.assert_allclose(res.wrench, m_t @ acc + c_x + n_t, atol=1e-7)
+    # M~ symmetric positive definite
+    np.testing.assert_allclose(m_t, m_t.T, atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(m_t) > 0)
+    # tau = J^T G^+ F~ + J^T f_int, and F~ = G J^-T tau (eq. 3-80) recovers the wrench
+    kin = res.kinematics
+    np.testing.assert_allclose(kin.G @ np.linalg.solve(kin.J.T, res.tau_unsaturated_nm), res.wrench, atol=1e-9)
+    del z3
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000), fn=st.floats(0.0, 20.0))
+def test_grip_force_does_not_change_object_wrench(hand, seed, fn) -> None:
+    q, v, contacts, x, x_dot, acc = random_grasp(hand, seed)
+    ct = ComputedTorque(hand, ObjectModel(), CTGains(100.0, 500.0))
+    z3 = np.zeros(3)
+    r0 = ct.compute(q, v, contacts, x, x_dot, x, z3, acc, 0.0)
+    r1 = ct.compute(q, v, contacts, x, x_dot, x, z3, acc, fn)
+    kin = r1.kinematics
+    d_tau = r1.tau_unsaturated_nm - r0.tau_unsaturated_nm
+    # the extra torques map to zero object wrench and to a total normal force of fn
+    np.testing.assert_allclose(kin.G @ np.linalg.solve(kin.J.T, d_tau), 0.0, atol=1e-9)
+    f_extra = np.linalg.solve(kin.J.T, d_tau)
+    assert f_extra[0] + f_extra[2] == pytest.approx(fn, abs=1e-9)
+
+
+def test_pd_terms_push_back_towards_the_desired_pose(hand, ref_q) -> None:
+    ct = ComputedTorque(hand, ObjectModel(0.25, 0.0769), CTGains(100.0, 10.0))
+    x_d = np.array([0, Z_REF, 0])
+    z3 = np.zeros(3)
+    low = ct.compute(ref_q, np.zeros(6), REF_CONTACTS, x_d - [0, 0.01, 0], z3, x_d, z3, z3, 2.45)
+    base = ct.compute(ref_q, np.zeros(6), REF_CONTACTS, x_d, z3, x_d, z3, z3, 2.45)
+    # object 10 mm too low: F~ changes by M~ Kp e (M~ includes the fingers' reflected inertia)
+    m_t, _, _ = combined_dynamics(hand, ct.obj, ref_q, np.zeros(6), REF_CONTACTS, x_d, z3)
+    np.testing.assert_allclose(low.wrench - base.wrench, m_t @ [0, 100.0 * 0.01, 0], atol=1e-9)
+    assert low.wrench[1] - base.wrench[1] > ct.obj.mass_kg * 100.0 * 0.01
+    np.testing.assert_allclose(low.error, [0, -0.01, 0], atol=1e-12)
+
+
+def test_palm_acceleration_is_fed_forward(hand, ref_q) -> None:
+    """Accelerating the palm up at 2.43 m/s^2 with the object following it needs the
+    load torques of gravity g + 2.43 (object and fingers)."""
+    ct = ComputedTorque(hand, ObjectModel(0.25, 0.0769), CTGains(0.0, 0.0))
+    x = np.array([0, Z_REF, 0])
+    z3 = np.zeros(3)
+    still = ct.compute(ref_q, np.zeros(6), REF_CONTACTS, x, z3, x, z3, z3, 0.0)
+    up = ct.compute(ref_q, np.zeros(6), REF_CONTACTS, x, z3, x, z3, np.array([0, 2.43, 0]), 0.0, carriage_acc=np.array([0.0, 2.43]))
+    np.testing.assert_allclose(up.tau_nm, still.tau_nm * (9.81 + 2.43) / 9.81, rtol=1e-9)
+
+
+def test_saturation_at_torque_limits(hand, ref_q) -> None:
+    ct = ComputedTorque(hand, ObjectModel(0.25, 0.0769))
+    res = hold(ct, ref_q, np.zeros(6), REF_CONTACTS, np.array([0, Z_REF, 0]), 200.0)
+    assert res.saturated
+    np.testing.assert_allclose(np.abs(res.tau_nm), [2.1, 1.4, 2.1, 1.4], atol=1e-12)
+    assert np.all(np.sign(res.tau_nm) == np.sign(res.tau_unsaturated_nm))
+
+
+def test_validation() -> None:
+    with pytest.raises(ValueError, match="mass_kg must be positive"):
+        ObjectModel(mass_kg=-1.0)
+    with pytest.raises(ValueError, match="radius_m must be positive"):
+        ObjectModel(radius_m=float("nan"))
+    with pytest.raises(ValueError, match="kp must be finite"):
+        CTGains(kp=float("nan"))
+    with pytest.raises(ValueError, match="kd must be finite"):
+        CTGains(kd=-1.0)
+    assert ObjectModel(0.25, 0.05).inertia_kg_m2 == pytest.approx(0.4 * 0.25 * 0.05**2)
+    assert wrap_angle(3 * math.pi) == pytest.approx(-math.pi)
