@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from sdh_control.tactile import DISTAL_PAD
+
 __all__ = [
     "CARRIAGE_JOINTS",
     "FINGER_JOINTS",
@@ -64,12 +66,12 @@ class PadPoint:
     ----------
     pad: pad frame name, one of ``PAD_FRAMES``.
     u_m: coordinate along the phalanx, towards the tip [m].
-    v_m: coordinate across the pad [m].
+    v_m: coordinate across the pad [m]; default the pad's centre line (the plane y = 0).
     """
 
     pad: str
     u_m: float
-    v_m: float = 0.0
+    v_m: float = DISTAL_PAD.width_m / 2
 
     def __post_init__(self) -> None:
         if self.pad not in PAD_FRAMES:

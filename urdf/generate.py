@@ -37,6 +37,8 @@ PITCH = 0.0034
 PROX_PAD_ROWS, DIST_PAD_ROWS, PAD_COLS = 14, 13, 6
 PROX_PAD_START = (C - PROX_PAD_ROWS * PITCH) / 2  # pad centred on the proximal phalanx
 DIST_PAD_START = 0.005  # distal pad from 5 mm to 49.2 mm: covers the thesis point d
+# pad frame origin at the corner of taxel (0, 0): the plane y = 0 is the pad's centre line,
+# v = PAD_COLS * PITCH / 2 in pad coordinates (pad z = +y for finger 1, -y for finger 2)
 LIMB_WIDTH = 0.027  # finger limb diameter (SDHLibrary), the y extent of the boxes
 
 HEADER = """<?xml version="1.0"?>
@@ -116,7 +118,8 @@ def _finger(k: int, side: float) -> str:
         out.append(
             f'  <joint name="f{k}_{seg}_pad_joint" type="fixed">\n'
             f'    <parent link="f{k}_{seg}_link"/>\n    <child link="f{k}_{seg}_pad"/>\n'
-            f'    <origin xyz="{inner * E:.6g} 0 {-start:.6g}" rpy="{pad_rpy}"/>\n  </joint>\n'
+            f'    <origin xyz="{inner * E:.6g} {side * PAD_COLS * PITCH / 2:.6g} {-start:.6g}" '
+            f'rpy="{pad_rpy}"/>\n  </joint>\n'
         )
         out.append(_tiny_link(f"f{k}_{seg}_pad", mass=1e-6))
     return "".join(out)

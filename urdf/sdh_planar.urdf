@@ -100,7 +100,7 @@
   <joint name="f1_proximal_pad_joint" type="fixed">
     <parent link="f1_proximal_link"/>
     <child link="f1_proximal_pad"/>
-    <origin xyz="0.01283 0 -0.01945" rpy="-1.5707963267949 0 0"/>
+    <origin xyz="0.01283 -0.0102 -0.01945" rpy="-1.5707963267949 0 0"/>
   </joint>
   <link name="f1_proximal_pad">
     <inertial>
@@ -112,7 +112,7 @@
   <joint name="f1_distal_pad_joint" type="fixed">
     <parent link="f1_distal_link"/>
     <child link="f1_distal_pad"/>
-    <origin xyz="0.01283 0 -0.005" rpy="-1.5707963267949 0 0"/>
+    <origin xyz="0.01283 -0.0102 -0.005" rpy="-1.5707963267949 0 0"/>
   </joint>
   <link name="f1_distal_pad">
     <inertial>
@@ -172,7 +172,7 @@
   <joint name="f2_proximal_pad_joint" type="fixed">
     <parent link="f2_proximal_link"/>
     <child link="f2_proximal_pad"/>
-    <origin xyz="-0.01283 0 -0.01945" rpy="-1.5707963267949 0 3.14159265358979"/>
+    <origin xyz="-0.01283 0.0102 -0.01945" rpy="-1.5707963267949 0 3.14159265358979"/>
   </joint>
   <link name="f2_proximal_pad">
     <inertial>
@@ -184,7 +184,7 @@
   <joint name="f2_distal_pad_joint" type="fixed">
     <parent link="f2_distal_link"/>
     <child link="f2_distal_pad"/>
-    <origin xyz="-0.01283 0 -0.005" rpy="-1.5707963267949 0 3.14159265358979"/>
+    <origin xyz="-0.01283 0.0102 -0.005" rpy="-1.5707963267949 0 3.14159265358979"/>
   </joint>
   <link name="f2_distal_pad">
     <inertial>

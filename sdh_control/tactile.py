@@ -1,0 +1,396 @@
+"""Tactile pads: taxel geometry, force and centre of pressure (COP), filtered COP slip.
+
+SPEC section 6 "Tactile pads and slip"; thesis sections 2-3 (capacitive arrays, COP-based slip)
+and 6-2 (first-order low-pass on the raw slip, 250 Hz cut-off chosen from its power spectral
+density). Pad figures from /work/shared/sdh-facts.md (Weiss DSA 9205 family on the SDH): distal
+pad 13 x 6 taxels, proximal pad 14 x 6 taxels, pitch 3.4 mm; the cells measure normal pressure
+only.
+
+Pad frame (docs/conventions.md): origin at the corner of taxel (0, 0) on the pad's inner face,
+x = inward pad normal, y = along the phalanx towards the tip, z = x cross y. A point on the face
+has pad coordinates ``(0, u, v)``. Taxel ``(i, j)`` (row ``i`` along the phalanx, column ``j``
+across it) covers ``u in [i p, (i + 1) p]``, ``v in [j p, (j + 1) p]``, centre
+``((i + 0.5) p, (j + 0.5) p)``. Choice: ``v`` is measured from the grid corner as the
+conventions say (not centred across the pad), so ``v`` lies in ``[0, width_m]`` and the pad's
+centre line (the plane of the planar model) is ``v = width_m / 2`` (``PadGeometry.centre_m``).
+
+This module is what a real SDH driver would also feed: it only sees a ``(rows, cols)`` array of
+taxel pressures [Pa]. Everything here runs every control step (1-2 kHz): the geometry arrays are
+computed once, ``read_pad`` uses row/column sums (the grid is a tensor product), and
+``SlipFilter.update`` is plain Python float arithmetic.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "TAXEL_PITCH_M",
+    "DEFAULT_CONTACT_THRESHOLD_N",
+    "PadGeometry",
+    "DISTAL_PAD",
+    "PROXIMAL_PAD",
+    "PadReading",
+    "read_pad",
+    "SlipFilterParams",
+    "SlipFilter",
+]
+
+TAXEL_PITCH_M: float = 3.4e-3
+"""Taxel pitch of the SDH's DSA 9205 pads [m] (sdh-facts.md)."""
+
+DEFAULT_CONTACT_THRESHOLD_N: float = 0.05
+"""Default contact threshold on a pad's total normal force [N]. 0.05 N is about 4.3 kPa on a
+single 3.4 mm taxel: well above float noise and a sensor's zero offset, and about 2 % of the
+nominal item's static minimum grip force (2.45 N), so contact is flagged early in the close
+phase. The real sensor's sensitivity is *unverified* here."""
+
+
+def _positive_finite(name: str, value: float) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    return value
+
+
+def _frozen_array(values: ArrayLike) -> NDArray[np.float64]:
+    arr = np.array(values, dtype=np.float64)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class PadGeometry:
+    """Rectangular taxel grid on a phalanx's inner face.
+
+    Parameters
+    ----------
+    name : str
+        Label, e.g. ``"distal"``.
+    rows : int
+        Taxels along the phalanx (pad ``u``, pad frame ``y``).
+    cols : int
+        Taxels across the phalanx (pad ``v``, pad frame ``z``).
+    pitch_m : float
+        Taxel pitch [m]; taxels are squares of side ``pitch_m`` with no gap.
+
+    The coordinate arrays (read-only) are computed once in ``__post_init__``.
+    """
+
+    name: str
+    rows: int
+    cols: int
+    pitch_m: float = TAXEL_PITCH_M
+    _u_edges: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _v_edges: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _u_centres: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _v_centres: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _centres: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"name must be a non-empty string, got {self.name!r}")
+        for fname in ("rows", "cols"):
+            val = getattr(self, fname)
+            if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 1:
+                raise ValueError(f"{fname} must be a positive integer, got {val!r}")
+            object.__setattr__(self, fname, int(val))
+        object.__setattr__(self, "pitch_m", _positive_finite("pitch_m", self.pitch_m))
+        p = self.pitch_m
+        u_c = (np.arange(self.rows) + 0.5) * p
+        v_c = (np.arange(self.cols) + 0.5) * p
+        centres = np.empty((self.rows, self.cols, 2))
+        centres[:, :, 0] = u_c[:, None]
+        centres[:, :, 1] = v_c[None, :]
+        object.__setattr__(self, "_u_edges", _frozen_array(np.arange(self.rows + 1) * p))
+        object.__setattr__(self, "_v_edges", _frozen_array(np.arange(self.cols + 1) * p))
+        object.__setattr__(self, "_u_centres", _frozen_array(u_c))
+        object.__setattr__(self, "_v_centres", _frozen_array(v_c))
+        object.__setattr__(self, "_centres", _frozen_array(centres))
+
+    @classmethod
+    def distal(cls) -> PadGeometry:
+        """The SDH distal pad: 13 x 6 taxels, 3.4 mm pitch (44.2 x 20.4 mm)."""
+        return DISTAL_PAD
+
+    @classmethod
+    def proximal(cls) -> PadGeometry:
+        """The SDH proximal pad: 14 x 6 taxels, 3.4 mm pitch (47.6 x 20.4 mm)."""
+        return PROXIMAL_PAD
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(rows, cols)``: the shape of a pressure array."""
+        return (self.rows, self.cols)
+
+    @property
+    def n_taxels(self) -> int:
+        """Number of taxels."""
+        return self.rows * self.cols
+
+    @property
+    def taxel_area_m2(self) -> float:
+        """Area of one taxel [m^2]."""
+        return self.pitch_m * self.pitch_m
+
+    @property
+    def length_m(self) -> float:
+        """Active length along the phalanx (u) [m]."""
+        return self.rows * self.pitch_m
+
+    @property
+    def width_m(self) -> float:
+        """Active width across the phalanx (v) [m]."""
+        return self.cols * self.pitch_m
+
+    @property
+    def centre_m(self) -> tuple[float, float]:
+        """Centre of the active area ``(u, v)`` [m]; ``v`` of the planar model's contact line."""
+        return (0.5 * self.length_m, 0.5 * self.width_m)
+
+    @property
+    def u_edges_m(self) -> NDArray[np.float64]:
+        """(rows + 1,) taxel boundaries along the phalanx [m], from 0 to ``length_m``."""
+        return self._u_edges
+
+    @property
+    def v_edges_m(self) -> NDArray[np.float64]:
+        """(cols + 1,) taxel boundaries across the phalanx [m], from 0 to ``width_m``."""
+        return self._v_edges
+
+    @property
+    def taxel_u_m(self) -> NDArray[np.float64]:
+        """(rows,) taxel centre ``u = (i + 0.5) pitch`` [m]."""
+        return self._u_centres
+
+    @property
+    def taxel_v_m(self) -> NDArray[np.float64]:
+        """(cols,) taxel centre ``v = (j + 0.5) pitch`` [m]."""
+        return self._v_centres
+
+    @property
+    def taxel_centres_m(self) -> NDArray[np.float64]:
+        """(rows, cols, 2) taxel centres ``(u, v)`` in the pad frame [m]."""
+        return self._centres
+
+    def contains(self, u_m: float, v_m: float) -> bool:
+        """Whether the pad point ``(u, v)`` [m] lies on the active area (edges included)."""
+        return 0.0 <= u_m <= self.length_m and 0.0 <= v_m <= self.width_m
+
+
+DISTAL_PAD: PadGeometry = PadGeometry("distal", 13, 6)
+"""SDH distal pad (13 x 6 taxels, 3.4 mm pitch)."""
+
+PROXIMAL_PAD: PadGeometry = PadGeometry("proximal", 14, 6)
+"""SDH proximal pad (14 x 6 taxels, 3.4 mm pitch)."""
+
+
+@dataclass(frozen=True)
+class PadReading:
+    """What a pad reports in one frame.
+
+    Attributes
+    ----------
+    force_n : float
+        Total normal force ``sum(p * taxel_area)`` [N], >= 0.
+    cop_m : tuple[float, float]
+        Centre of pressure ``(u, v)`` in the pad frame [m]; never NaN. It is the force-weighted
+        mean of the taxel centres whenever any taxel is loaded (also below the contact
+        threshold) and ``(0.0, 0.0)`` when the pad is entirely unloaded: use ``in_contact``.
+    in_contact : bool
+        ``force_n > threshold``.
+    """
+
+    force_n: float
+    cop_m: tuple[float, float]
+    in_contact: bool
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.force_n) and self.force_n >= 0.0):
+            raise ValueError(f"force_n must be non-negative and finite, got {self.force_n!r}")
+        if len(self.cop_m) != 2 or not all(math.isfinite(c) for c in self.cop_m):
+            raise ValueError(f"cop_m must be two finite numbers, got {self.cop_m!r}")
+        if not isinstance(self.in_contact, (bool, np.bool_)):
+            raise ValueError(f"in_contact must be a bool, got {self.in_contact!r}")
+
+    @property
+    def cop_u_m(self) -> float:
+        """COP along the phalanx [m]."""
+        return self.cop_m[0]
+
+    @property
+    def cop_v_m(self) -> float:
+        """COP across the phalanx [m]."""
+        return self.cop_m[1]
+
+
+def read_pad(
+    geometry: PadGeometry,
+    pressures_pa: ArrayLike,
+    threshold_n: float = DEFAULT_CONTACT_THRESHOLD_N,
+) -> PadReading:
+    """Total normal force, COP and contact flag from one frame of taxel pressures.
+
+    Parameters
+    ----------
+    geometry : PadGeometry
+        The pad.
+    pressures_pa : array_like, shape (rows, cols)
+        Mean normal pressure on each taxel [Pa]. Negative values (sensor noise; a capacitive
+        cell cannot pull) are treated as zero.
+    threshold_n : float
+        Contact threshold on the total force [N] (default ``DEFAULT_CONTACT_THRESHOLD_N``).
+
+    Returns
+    -------
+    PadReading
+        ``force_n = sum(p) * taxel_area``; ``cop_m`` = force-weighted mean of the taxel centres.
+
+    Raises
+    ------
+    ValueError
+        Wrong shape, NaN/inf pressures, or a threshold that is not positive and finite.
+    """
+    if not (math.isfinite(threshold_n) and threshold_n > 0.0):
+        raise ValueError(f"threshold_n must be positive and finite, got {threshold_n!r}")
+    p = np.asarray(pressures_pa, dtype=np.float64)
+    if p.shape != (geometry.rows, geometry.cols):
+        raise ValueError(
+            f"pressures_pa must have shape {(geometry.rows, geometry.cols)}, got {p.shape}"
+        )
+    row_sums = p.sum(axis=1)
+    total = float(row_sums.sum())
+    if not math.isfinite(total):
+        raise ValueError("pressures_pa must be finite (found NaN or inf)")
+    if float(p.min()) < 0.0:
+        p = np.maximum(p, 0.0)
+        row_sums = p.sum(axis=1)
+        total = float(row_sums.sum())
+    if total > 0.0:
+        cop_u = float(row_sums @ geometry._u_centres) / total
+        cop_v = float(p.sum(axis=0) @ geometry._v_centres) / total
+    else:
+        cop_u = cop_v = 0.0
+    force = total * geometry.taxel_area_m2
+    return PadReading(force, (cop_u, cop_v), force > threshold_n)
+
+
+@dataclass(frozen=True)
+class SlipFilterParams:
+    """First-order low-pass on the raw COP slip.
+
+    Attributes
+    ----------
+    cutoff_hz : float
+        Cut-off frequency ``f_c`` [Hz] (thesis: 250 Hz).
+    rate_hz : float
+        Sensor (sample) rate [Hz]; ``f_c`` must be below its Nyquist frequency ``rate_hz / 2``.
+    """
+
+    cutoff_hz: float = 250.0
+    rate_hz: float = 2000.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "cutoff_hz", _positive_finite("cutoff_hz", self.cutoff_hz))
+        object.__setattr__(self, "rate_hz", _positive_finite("rate_hz", self.rate_hz))
+        if not self.cutoff_hz < 0.5 * self.rate_hz:
+            raise ValueError(
+                f"cutoff_hz must be below the Nyquist frequency {0.5 * self.rate_hz!r} Hz, "
+                f"got {self.cutoff_hz!r}"
+            )
+
+    @property
+    def dt_s(self) -> float:
+        """Sample period [s]."""
+        return 1.0 / self.rate_hz
+
+    @property
+    def time_constant_s(self) -> float:
+        """``tau = 1 / (2 pi f_c)`` [s]."""
+        return 1.0 / (2.0 * math.pi * self.cutoff_hz)
+
+    @property
+    def alpha(self) -> float:
+        """Smoothing factor ``1 - exp(-2 pi f_c dt)`` (exact zero-order-hold discretisation)."""
+        return -math.expm1(-2.0 * math.pi * self.cutoff_hz / self.rate_hz)
+
+
+class SlipFilter:
+    """COP slip ``eta = d COP / dt`` and its first-order low-pass, for one COP component.
+
+    Raw slip at sample ``k`` is the backward difference ``(c_k - c_{k-1}) / dt``: the exact
+    mean COP velocity over ``(t_{k-1}, t_k]``. Holding it over that interval (zero-order hold)
+    and solving ``tau y' = x - y`` exactly gives ``y_k = y_{k-1} + alpha (x_k - y_{k-1})`` with
+    ``alpha = 1 - exp(-dt / tau)``: for a piecewise-linear COP the filtered value equals the
+    continuous filter's output at ``t_k`` (no discretisation error at any rate).
+
+    Contact changes reset the state: while out of contact both outputs are 0; the first sample
+    after (re)contact only stores the COP (raw 0, filtered 0), so there is no spike when the COP
+    appears. Use one instance per pad and component (``u`` along the phalanx is the slip the
+    controller uses; a second instance can track ``v``).
+    """
+
+    __slots__ = ("params", "_inv_dt", "_alpha", "_prev", "_has_prev", "_raw", "_filt")
+
+    def __init__(self, params: SlipFilterParams | None = None) -> None:
+        self.params: SlipFilterParams = SlipFilterParams() if params is None else params
+        if not isinstance(self.params, SlipFilterParams):
+            raise ValueError(f"params must be a SlipFilterParams, got {type(params).__name__}")
+        self._inv_dt = self.params.rate_hz
+        self._alpha = self.params.alpha
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous COP and set both outputs to 0."""
+        self._prev = 0.0
+        self._has_prev = False
+        self._raw = 0.0
+        self._filt = 0.0
+
+    @property
+    def raw(self) -> float:
+        """Last raw slip [m/s]."""
+        return self._raw
+
+    @property
+    def filtered(self) -> float:
+        """Last filtered slip [m/s]."""
+        return self._filt
+
+    def update(self, cop_m: float, in_contact: bool) -> tuple[float, float]:
+        """Feed one sensor frame.
+
+        Parameters
+        ----------
+        cop_m : float
+            COP component [m] (e.g. ``reading.cop_m[0]``); ignored when not in contact.
+        in_contact : bool
+            The pad's contact flag.
+
+        Returns
+        -------
+        (raw, filtered) : tuple[float, float]
+            Raw and low-passed slip [m/s].
+        """
+        if not in_contact:
+            if self._has_prev or self._filt != 0.0:
+                self.reset()
+            return 0.0, 0.0
+        c = float(cop_m)
+        if not math.isfinite(c):
+            raise ValueError(f"cop_m must be finite, got {cop_m!r}")
+        if self._has_prev:
+            raw = (c - self._prev) * self._inv_dt
+            filt = self._filt + self._alpha * (raw - self._filt)
+        else:
+            raw = 0.0
+            filt = 0.0
+            self._has_prev = True
+        self._prev = c
+        self._raw = raw
+        self._filt = filt
+        return raw, filt

@@ -1,0 +1,302 @@
+"""Taxel pressures synthesised from the simulator's single contact point on a pad.
+
+pybullet reports one contact point per finger-item pair, with a normal force and a penetration
+and no spatial distribution (SPEC section 7, measured facts). A real pad measures a pressure
+field; this module makes one, so the controller can use the same ``read_pad`` path as with a
+real SDH. Pure numpy; lives in ``sim`` because it stands in for the physical sensor.
+
+Model
+-----
+- Patch radius: a sphere of radius ``R`` pressed a depth ``delta`` into a flat face touches it
+  over a disc of radius ``a = sqrt(2 R delta - delta^2)`` (``delta`` is capped at ``R``, where
+  ``a = R``). It is floored at ``min_patch_radius_m`` (default ``0.75 pitch`` = 2.55 mm on the
+  SDH pads), standing in for the spreading of the pad's elastic cover. Why 0.75 and not a
+  quarter pitch: the taxel-centre COP of a Hertz patch of radius ``a`` is off the true centre
+  by up to 0.27 pitch (0.92 mm) for ``a = pitch / 4`` (a small patch inside one taxel reads as
+  that taxel's centre, so a sliding point contact gives a staircase COP and slip spikes),
+  0.10 pitch for ``a = pitch / 2`` and 0.013 pitch (0.045 mm) for ``a = 0.75 pitch``; the COP's
+  rate then follows the contact's within about +-11 % (1D analysis of the binned parabolic
+  marginal, reproduced in tests/test_pad_synthesis.py).
+- Profile: Hertz, ``p(r) = p0 sqrt(1 - r^2 / a^2)`` for ``r < a`` (an elastic sphere on a flat).
+- Taxel values: the profile is integrated over each taxel's square (exactly in ``v`` by the
+  closed-form chord integral, by Gauss-Legendre in ``u`` on pieces split at every point where
+  the integrand has a kink: taxel edges, patch ends, and where the patch boundary crosses a
+  column edge; 4 nodes a piece), then divided by the taxel area: the taxel's mean pressure
+  [Pa]. Per-taxel error is about 1e-5 of the force (checked against adaptive quadrature).
+- Force: the pressures are scaled so that ``sum(p) * taxel_area`` equals the given normal force
+  exactly (float rounding). When the patch is partly off the pad, the FULL force is put on the
+  on-pad part (the pad carries the whole contact load; the item bulges around the edge) and
+  ``PatchSynthesis.on_pad_fraction`` reports the share of the ideal patch that lies on the pad.
+  A patch entirely off the pad gives zero pressures.
+- Optional sensor realism (``SensorNoise``): additive Gaussian noise, saturation and
+  quantisation, driven by a caller-supplied seeded ``numpy.random.Generator`` (deterministic).
+  Default: none, and then force is conserved exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sdh_control.tactile import PadGeometry
+
+__all__ = [
+    "MIN_PATCH_RADIUS_PITCHES",
+    "SensorNoise",
+    "PatchSynthesis",
+    "contact_patch_radius",
+    "synthesise_patch",
+    "synthesise_pressures",
+]
+
+MIN_PATCH_RADIUS_PITCHES: float = 0.75
+"""Default floor on the patch radius, in taxel pitches (see the module docstring)."""
+
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
+"""Gauss-Legendre rule per smooth piece (exact for the full-chord polynomial a^2 - x^2)."""
+
+
+def _finite(name: str, value: float) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return value
+
+
+def _non_negative(name: str, value: float) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"{name} must be non-negative and finite, got {value!r}")
+    return value
+
+
+def _positive(name: str, value: float) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Sensor imperfections applied to synthesised pressures.
+
+    Attributes
+    ----------
+    std_pa : float
+        Standard deviation of additive Gaussian noise per taxel [Pa] (0: none).
+    quantisation_pa : float
+        Quantisation step [Pa]; values are rounded to the nearest multiple (0: none).
+    full_scale_pa : float
+        Saturation pressure [Pa] (``inf``: none). Readings are also clipped at 0 (a capacitive
+        cell cannot report tension). The DSA 9205's full scale is *unverified* here.
+    """
+
+    std_pa: float = 0.0
+    quantisation_pa: float = 0.0
+    full_scale_pa: float = math.inf
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "std_pa", _non_negative("std_pa", self.std_pa))
+        object.__setattr__(
+            self, "quantisation_pa", _non_negative("quantisation_pa", self.quantisation_pa)
+        )
+        fs = float(self.full_scale_pa)
+        if not (fs > 0.0) or math.isnan(fs):
+            raise ValueError(f"full_scale_pa must be positive (inf allowed), got {fs!r}")
+        object.__setattr__(self, "full_scale_pa", fs)
+
+    @property
+    def is_ideal(self) -> bool:
+        """True when applying it changes nothing (no noise, quantisation or saturation)."""
+        return self.std_pa == 0.0 and self.quantisation_pa == 0.0 and math.isinf(
+            self.full_scale_pa
+        )
+
+    def apply(self, pressures_pa: NDArray[np.float64], rng: np.random.Generator | None) -> None:
+        """Corrupt ``pressures_pa`` [Pa] in place: noise, clip to ``[0, full_scale]``, quantise.
+
+        Raises ValueError if ``std_pa > 0`` and no generator is given.
+        """
+        if self.std_pa > 0.0:
+            if not isinstance(rng, np.random.Generator):
+                raise ValueError("rng must be a numpy Generator when std_pa > 0")
+            pressures_pa += rng.normal(0.0, self.std_pa, size=pressures_pa.shape)
+        np.clip(pressures_pa, 0.0, self.full_scale_pa, out=pressures_pa)
+        if self.quantisation_pa > 0.0:
+            q = self.quantisation_pa
+            np.multiply(np.rint(pressures_pa / q), q, out=pressures_pa)
+
+
+@dataclass(frozen=True, eq=False)
+class PatchSynthesis:
+    """Result of ``synthesise_patch``.
+
+    Attributes
+    ----------
+    pressures_pa : ndarray, shape (rows, cols)
+        Taxel mean pressures [Pa] (the ``out`` buffer when one was given).
+    patch_radius_m : float
+        Patch radius used, after the floor [m].
+    on_pad_fraction : float
+        Share of the ideal Hertz patch's load that lies on the pad, in ``[0, 1]``; the full
+        force is nevertheless put on the pad when it is > 0.
+    """
+
+    pressures_pa: NDArray[np.float64]
+    patch_radius_m: float
+    on_pad_fraction: float
+
+
+def contact_patch_radius(
+    penetration_m: float, radius_m: float, min_radius_m: float = 0.0
+) -> float:
+    """Patch radius of a sphere pressed into a flat face [m].
+
+    ``a = sqrt(2 R delta - delta^2)`` with ``delta`` capped at ``R``, then ``max(a, min_radius_m)``.
+    """
+    d = _non_negative("penetration_m", penetration_m)
+    r = _positive("radius_m", radius_m)
+    floor = _non_negative("min_radius_m", min_radius_m)
+    d = min(d, r)
+    return max(math.sqrt(max(d * (2.0 * r - d), 0.0)), floor)
+
+
+def _taxel_integrals(
+    geometry: PadGeometry, u: float, v: float, a: float
+) -> NDArray[np.float64]:
+    """(rows, cols) integrals of ``sqrt(a^2 - r^2)`` over each taxel's square [m^3]."""
+    n_rows = geometry.rows
+    out = np.zeros((n_rows, geometry.cols))
+    lo = max(u - a, 0.0)
+    hi = min(u + a, geometry.length_m)
+    if not hi > lo or v - a >= geometry.width_m or v + a <= 0.0:
+        return out
+    a2 = a * a
+    dv = geometry.v_edges_m - v  # column edges relative to the patch centre
+    dv2 = dv * dv
+    du = np.sqrt(a2 - dv2[dv2 < a2])  # where the patch boundary crosses a column edge
+    # Pieces on which the integrand is smooth: split at taxel rows, patch ends and crossings.
+    breaks = np.concatenate((geometry.u_edges_m, (lo, hi), u - du, u + du))
+    breaks = breaks[(breaks >= lo) & (breaks <= hi)]
+    breaks.sort()
+    half = 0.5 * (breaks[1:] - breaks[:-1])
+    keep = half > 1e-12 * a
+    half = half[keep]
+    mid = breaks[:-1][keep] + half
+    rows = (mid * (1.0 / geometry.pitch_m)).astype(np.intp)
+    np.minimum(rows, n_rows - 1, out=rows)
+    x = mid[:, None] + half[:, None] * _GL_NODES - u  # (K, S) nodes relative to the centre
+    w2 = (a2 - x * x)[:, :, None]  # squared half-chord across the pad at each node
+    np.maximum(w2, 0.0, out=w2)
+    w = np.sqrt(w2)
+    t = np.minimum(np.maximum(dv, -w), w)  # (K, S, cols + 1) edges clipped to the chord
+    s = w2 - t * t
+    np.maximum(s, 0.0, out=s)
+    np.sqrt(s, out=s)
+    prim = w2 * np.arctan2(t, s)  # 2 * int_0^t sqrt(w^2 - y^2) dy = t s + w^2 asin(t / w)
+    prim += t * s
+    chord = prim[:, :, 1:] - prim[:, :, :-1]
+    piece = np.matmul((half[:, None] * _GL_WEIGHTS)[:, None, :], chord)[:, 0, :]
+    np.add.at(out, rows, piece)
+    out *= 0.5
+    return out
+
+
+def synthesise_patch(
+    geometry: PadGeometry,
+    u_m: float,
+    v_m: float,
+    force_n: float,
+    penetration_m: float,
+    radius_m: float,
+    *,
+    min_patch_radius_m: float | None = None,
+    out: NDArray[np.float64] | None = None,
+    noise: SensorNoise | None = None,
+    rng: np.random.Generator | None = None,
+) -> PatchSynthesis:
+    """Taxel pressures of one contact on a pad, with patch radius and on-pad fraction.
+
+    Parameters
+    ----------
+    geometry : PadGeometry
+        The pad.
+    u_m, v_m : float
+        Contact point in pad coordinates [m] (may lie off the pad).
+    force_n : float
+        Normal force [N], >= 0.
+    penetration_m : float
+        Penetration depth ``delta`` [m], >= 0.
+    radius_m : float
+        Item radius of curvature ``R`` at the contact [m], > 0.
+    min_patch_radius_m : float, optional
+        Floor on the patch radius [m], > 0; default ``MIN_PATCH_RADIUS_PITCHES * pitch``.
+    out : ndarray, shape (rows, cols), float64, optional
+        Buffer written in place and returned.
+    noise : SensorNoise, optional
+        Sensor imperfections (default none).
+    rng : numpy.random.Generator, optional
+        Required when ``noise.std_pa > 0``.
+    """
+    if not isinstance(geometry, PadGeometry):
+        raise ValueError(f"geometry must be a PadGeometry, got {type(geometry).__name__}")
+    u = _finite("u_m", u_m)
+    v = _finite("v_m", v_m)
+    f = _non_negative("force_n", force_n)
+    if min_patch_radius_m is None:
+        floor = MIN_PATCH_RADIUS_PITCHES * geometry.pitch_m
+    else:
+        floor = _positive("min_patch_radius_m", min_patch_radius_m)
+    a = contact_patch_radius(penetration_m, radius_m, floor)
+    if out is None:
+        out = np.empty((geometry.rows, geometry.cols))
+    elif (
+        not isinstance(out, np.ndarray)
+        or out.shape != (geometry.rows, geometry.cols)
+        or out.dtype != np.float64
+    ):
+        raise ValueError(
+            f"out must be a float64 array of shape {(geometry.rows, geometry.cols)}"
+        )
+    integrals = _taxel_integrals(geometry, u, v, a)
+    total = float(integrals.sum())
+    fraction = min(total / (2.0 * math.pi * a**3 / 3.0), 1.0)
+    if total > 0.0 and f > 0.0:
+        np.multiply(integrals, f / (total * geometry.taxel_area_m2), out=out)
+    else:
+        out.fill(0.0)
+    if noise is not None and not noise.is_ideal:
+        noise.apply(out, rng)
+    return PatchSynthesis(out, a, fraction)
+
+
+def synthesise_pressures(
+    geometry: PadGeometry,
+    u_m: float,
+    v_m: float,
+    force_n: float,
+    penetration_m: float,
+    radius_m: float,
+    *,
+    min_patch_radius_m: float | None = None,
+    out: NDArray[np.float64] | None = None,
+    noise: SensorNoise | None = None,
+    rng: np.random.Generator | None = None,
+) -> NDArray[np.float64]:
+    """(rows, cols) taxel pressures [Pa] of one contact; see ``synthesise_patch``."""
+    return synthesise_patch(
+        geometry,
+        u_m,
+        v_m,
+        force_n,
+        penetration_m,
+        radius_m,
+        min_patch_radius_m=min_patch_radius_m,
+        out=out,
+        noise=noise,
+        rng=rng,
+    ).pressures_pa
