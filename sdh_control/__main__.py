@@ -30,7 +30,7 @@ def run(*, urdf: str | None = None) -> str:
         f"  contact points (x, z): {np.round(kin.points[:, [0, 2]], 5).tolist()} m",
         f"  J_h (contact frames): {np.round(kin.J, 4).tolist()}",
         f"  grip torques for 2.45 N: {np.round(res.tau_grip_nm, 4).tolist()} N m",
-        f"  holding torques (0.25 kg + SDH finger weights): {np.round(res.tau_nm, 4).tolist()} N m",
+        f"  torques holding 0.25 kg at a 2.45 N squeeze (SDH finger weights compensated): {np.round(res.tau_nm, 4).tolist()} N m",
         f"  GQM Q2 = {qual.q2:.4f}, Q1 = {qual.q1:.4f}, Q3 = {qual.q3:.3e}",
     ]
     return "\n".join(lines)

@@ -119,7 +119,9 @@ class CTResult:
     tau_unsaturated_nm: before saturation [N m] (4,).
     tau_grip_nm: the gripping-force part ``J_h^T f_int`` [N m] (4,).
     wrench: ``F~``, the planar object wrench the fingers must produce [N, N, N m] (3,).
-    contact_forces: planar contact forces ``G^+ F~ + f_int`` (n1, t1, n2, t2) [N] (4,).
+    contact_forces: the planar contact forces (n1, t1, n2, t2) the fingers exert on the
+        object if the model holds [N] (4,): ``G^+ W_o + f_int`` (minus the finger-weight
+        squeeze when it is not compensated).
     acceleration_cmd: desired object acceleration ``xdd_d - Kd e_dot - Kp e`` (3,).
     error: pose error ``e = x - x_d`` [m, m, rad] (3,).
     saturated: True when any torque hit its limit.
@@ -195,6 +197,12 @@ class ComputedTorque:
     model: the hand model (Pinocchio).
     obj: the controller's nominal object model (never the true item).
     gains: Kp, Kd on the object pose error.
+    compensate_finger_squeeze: the thesis' ``tau = J^T G^+ F~ + J^T f_int`` drops the part of
+        the finger dynamics ``J^-T tau_g`` that lies in the null space of G; the fingers'
+        own weight then squeezes (or releases) the item on top of ``f_n,ref`` (1.13 N extra at
+        the thesis' reference pose with SDH finger masses). True (default) adds that part back,
+        so the contact forces are exactly ``G^+ W_o + f_int`` and the squeeze equals
+        ``f_n,ref``; False gives the thesis' law. Both produce the same object wrench ``F~``.
     """
 
     def __init__(
@@ -202,8 +210,10 @@ class ComputedTorque:
         model: HandModel,
         obj: ObjectModel | None = None,
         gains: CTGains | None = None,
+        compensate_finger_squeeze: bool = True,
     ) -> None:
         self.model = model
+        self.compensate_finger_squeeze = bool(compensate_finger_squeeze)
         self.obj = ObjectModel() if obj is None else obj
         self.gains = CTGains() if gains is None else gains
         self._kp = self.gains.kp_vec
@@ -251,19 +261,25 @@ class ComputedTorque:
         qdd[model.finger_idx] = _fgc_finger_accelerations(model, kin, acc_cmd, x_dot[2], a_c)
         tau_g = model.rnea(q, v, qdd)[model.finger_idx]
         w_o = object_dynamics(self.obj, acc_cmd, model.gravity_world[2])
-        wrench = kin.G @ np.linalg.solve(kin.J.T, tau_g) + w_o
-        f_load = np.linalg.pinv(kin.G) @ wrench
+        f_fingers = np.linalg.solve(kin.J.T, tau_g)
+        wrench = kin.G @ f_fingers + w_o
+        g_pinv = np.linalg.pinv(kin.G)
         f_int = grip_internal_force(kin, fn_ref_n)
-        tau_load = kin.J.T @ f_load
+        f_null = f_fingers - g_pinv @ (kin.G @ f_fingers)
         tau_grip = kin.J.T @ f_int
-        tau = tau_load + tau_grip
+        tau = kin.J.T @ (g_pinv @ wrench) + tau_grip
+        f_object = g_pinv @ w_o + f_int
+        if self.compensate_finger_squeeze:
+            tau = tau + kin.J.T @ f_null
+        else:
+            f_object = f_object - f_null
         tau_sat = np.clip(tau, -self._effort, self._effort)
         return CTResult(
             tau_nm=tau_sat,
             tau_unsaturated_nm=tau,
             tau_grip_nm=tau_grip,
             wrench=wrench,
-            contact_forces=f_load + f_int,
+            contact_forces=f_object,
             acceleration_cmd=acc_cmd,
             error=err,
             saturated=bool(np.any(tau_sat != tau)),

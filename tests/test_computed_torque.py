@@ -62,7 +62,7 @@ def test_object_load_torques_match_thesis(hand, ref_q) -> None:
     kin = grasp_kinematics(hand, REF_CONTACTS)
     load = kin.J.T @ np.linalg.pinv(kin.G) @ np.array([0.0, 0.25 * 9.81, 0.0])
     np.testing.assert_allclose(load, [-0.0593, 0.0157] * 2, atol=5e-4)
-    ct = ComputedTorque(hand, ObjectModel(0.25, 0.0769))
+    ct = ComputedTorque(hand, ObjectModel(0.25, 0.0769), compensate_finger_squeeze=False)
     res = hold(ct, ref_q, np.zeros(6), REF_CONTACTS, np.array([0, Z_REF, 0]), 0.0)
     fingers = hand.gravity(ref_q)[hand.finger_idx]
     expected = kin.J.T @ np.linalg.pinv(kin.G) @ (kin.G @ np.linalg.solve(kin.J.T, fingers)) + load
@@ -70,6 +70,24 @@ def test_object_load_torques_match_thesis(hand, ref_q) -> None:
     # symmetric grasp: both fingers get the same torques; proximal lifts (negative), distal closes
     np.testing.assert_allclose(res.tau_nm[:2], res.tau_nm[2:], atol=1e-12)
     assert res.tau_nm[0] < 0 < res.tau_nm[1]
+
+
+@pytest.mark.parametrize("fn", [0.0, 2.45, 4.91])
+def test_squeeze_equals_reference_when_finger_weight_compensated(hand, ref_q, fn) -> None:
+    """Static balance: the torques minus the fingers' own gravity torques are J^T f with f
+    the force on the object; its normal components sum to f_n,ref (compensated), or to
+    f_n,ref plus the finger-weight squeeze (thesis form, 1.13 N at the reference pose)."""
+    x = np.array([0, Z_REF, 0])
+    tau_fingers = hand.gravity(ref_q)[hand.finger_idx]
+    for compensate, extra in ((True, 0.0), (False, 1.13)):
+        ct = ComputedTorque(hand, ObjectModel(0.25, 0.0769), compensate_finger_squeeze=compensate)
+        res = hold(ct, ref_q, np.zeros(6), REF_CONTACTS, x, fn)
+        kin = res.kinematics
+        f = np.linalg.solve(kin.J.T, res.tau_nm - tau_fingers)
+        assert f[0] + f[2] == pytest.approx(fn + extra, abs=0.01)
+        np.testing.assert_allclose(f, res.contact_forces, atol=1e-9)
+        # the object sees its weight carried, nothing else: G f = (0, m g, 0)
+        np.testing.assert_allclose(kin.G @ f, [0, 0.25 * 9.81, 0], atol=1e-9)
 
 
 def random_grasp(hand, seed: int):

@@ -1,0 +1,63 @@
+"""High-level control: extremum-seeking grip force (thesis 4-3-2, eq. 4-46, 6-10) and the
+excitation planner (thesis 6-4).
+
+``f_n,ref_dot = gamma (|eta_1,f| + |eta_2,f|)``: the reference gripping force only grows,
+at a rate proportional to the filtered slip of both fingers. It starts from a configurable
+initial reference (default 2.45 N, the nominal item's static minimum, since the item is
+unknown) and is clamped only by the hardware: the largest force the finger torque limits
+allow at the current grasp. ``f_n,max`` (the 50 % human margin) is for evaluation only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sdh_control.trajectory import PickAndPlacePath, Shake
+
+__all__ = ["ESCParams", "ExtremumSeeking", "plan_excitation"]
+
+
+@dataclass(frozen=True)
+class ESCParams:
+    """Extremum-seeking parameters.
+
+    Attributes
+    ----------
+    gamma_n_per_m: adaptation gain [N/m] (slip in m/s -> force rate in N/s); thesis 10..90,
+        best 50 on the nominal ball.
+    fn_init_n: initial reference [N] (2.45: m_nom g / mu_nom of the nominal ball).
+    """
+
+    gamma_n_per_m: float = 50.0
+    fn_init_n: float = 2.45
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.gamma_n_per_m) and self.gamma_n_per_m >= 0):
+            raise ValueError(f"gamma_n_per_m must be finite and non-negative, got {self.gamma_n_per_m!r}")
+        if not (math.isfinite(self.fn_init_n) and self.fn_init_n > 0):
+            raise ValueError(f"fn_init_n must be positive and finite, got {self.fn_init_n!r}")
+
+
+class ExtremumSeeking:
+    """The slip-driven grip-force adaptation law, integrated at the control rate."""
+
+    def __init__(self, params: ESCParams | None = None) -> None:
+        self.params = ESCParams() if params is None else params
+        self.fn_ref_n = self.params.fn_init_n
+
+    def reset(self) -> None:
+        self.fn_ref_n = self.params.fn_init_n
+
+    def update(self, eta1_f: float, eta2_f: float, dt_s: float, fn_limit_n: float = math.inf) -> float:
+        """Advance by ``dt_s`` [s] with the filtered slips [m/s]; returns ``f_n,ref`` [N],
+        clamped at ``fn_limit_n`` (the hardware's largest achievable gripping force)."""
+        rate = self.params.gamma_n_per_m * (abs(eta1_f) + abs(eta2_f))
+        self.fn_ref_n = min(self.fn_ref_n + rate * dt_s, fn_limit_n)
+        return self.fn_ref_n
+
+
+def plan_excitation(path: PickAndPlacePath, t0: float, period_s: float = 0.4, n_cycles: int = 2) -> Shake:
+    """The shake before transport (thesis 6-4): along the direction of the path's largest
+    acceleration, with that acceleration, zero net displacement and velocity."""
+    return Shake.for_path(path, period_s=period_s, n_cycles=n_cycles, t0=t0)

@@ -1,0 +1,62 @@
+"""What the controllers consume each tick: the measurement a real SDH driver delivers."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sdh_control.model import PAD_FRAMES
+from sdh_control.tactile import PadReading
+
+__all__ = ["Measurement"]
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One sample of the hand's sensors.
+
+    Attributes
+    ----------
+    time_s: sample time [s].
+    q: joint positions ``[carriage_x, carriage_z, f1_proximal, f1_distal, f2_proximal,
+        f2_distal]`` [m, rad]; the carriage is the arm's reported palm position.
+    v: joint velocities [m/s, rad/s], same order.
+    pads: one reading per pad, in ``PAD_FRAMES`` order (force, COP in the pad frame, contact).
+    """
+
+    time_s: float
+    q: np.ndarray
+    v: np.ndarray
+    pads: tuple[PadReading, ...]
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.time_s):
+            raise ValueError(f"time_s must be finite, got {self.time_s!r}")
+        for name in ("q", "v"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.shape != (6,) or not np.all(np.isfinite(arr)):
+                raise ValueError(f"{name} must be 6 finite numbers, got {arr!r}")
+            object.__setattr__(self, name, arr)
+        if len(self.pads) != len(PAD_FRAMES):
+            raise ValueError(f"pads must hold {len(PAD_FRAMES)} readings, got {len(self.pads)}")
+
+    def pad(self, name: str) -> PadReading:
+        """The reading of one pad by frame name."""
+        return self.pads[PAD_FRAMES.index(name)]
+
+    def finger_force_n(self, finger: int) -> float:
+        """Total normal force felt by a finger's two pads [N]."""
+        i = 2 * (finger - 1)
+        return self.pads[i].force_n + self.pads[i + 1].force_n
+
+    def finger_in_contact(self, finger: int) -> bool:
+        """True when either pad of the finger feels contact."""
+        i = 2 * (finger - 1)
+        return self.pads[i].in_contact or self.pads[i + 1].in_contact
+
+    @property
+    def grip_force_n(self) -> float:
+        """Measured gripping force: the sum of all pads' normal forces [N]."""
+        return sum(p.force_n for p in self.pads)

@@ -1,0 +1,539 @@
+"""The pybullet world: client, gripper, pick and place boxes, planar bodies, contacts.
+
+Every pybullet call goes through the world's own client id (``self.cid``), so several worlds
+can live in one process or in many processes without interfering. pybullet's tuples are
+unpacked once into named structures (:class:`ContactPoint`, :class:`JointState`).
+
+Physics choices (SPEC section 7, docs/physics.md):
+
+- time step 0.5 ms by default; ``contactSlop`` 0 so penetration is exactly ``F / k``;
+- the gripper from the same URDF as :class:`sdh_control.model.HandModel`; default motors
+  disabled; finger joints torque-controlled; the carriage in position control;
+- every item body is a chain ``prismatic x -> prismatic z -> revolute about y`` from a fixed,
+  massless base, so it moves only in the x-z plane (pybullet has no planar joint);
+- soft contact (``contactStiffness``, ``contactDamping``) is set on the *item* side only, so
+  the finger-item and item-floor pairs have exactly the item's k and d (pybullet combines two
+  soft sides in series);
+- Coulomb friction: the pair coefficient is the product of both links' ``lateralFriction``;
+  static versus kinetic is switched by :class:`sim.friction.FrictionSwitch`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+
+from sdh_control.model import CARRIAGE_JOINTS, FINGER_JOINTS, default_urdf_path
+
+__all__ = [
+    "WorldConfig",
+    "BoxGeometry",
+    "ContactPoint",
+    "PlanarBody",
+    "World",
+    "GRIPPER_FRICTION",
+]
+
+#: ``lateralFriction`` of the gripper links when the item side carries 1/GRIPPER_FRICTION of
+#: the pair coefficient; see :meth:`World.set_pair_friction`.
+GRIPPER_FRICTION = 1.0
+
+
+def _finite_positive(value: float, name: str) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+
+
+@dataclass(frozen=True)
+class BoxGeometry:
+    """A transport storage unit (TSU) in the plane: floor and two walls [m].
+
+    The thesis' TSU is 600 x 400 x 300 mm; its plane section is 600 x 300 mm. The floor's top
+    face is at ``z = floor_z``; walls are ``wall_thickness_m`` thick outside the 600 mm.
+    """
+
+    centre_x_m: float
+    floor_z_m: float = 0.0
+    length_m: float = 0.600
+    height_m: float = 0.300
+    depth_m: float = 0.400
+    wall_thickness_m: float = 0.010
+
+    def __post_init__(self) -> None:
+        for name in ("length_m", "height_m", "depth_m", "wall_thickness_m"):
+            _finite_positive(getattr(self, name), name)
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Parameters of the physics world.
+
+    Attributes
+    ----------
+    dt_s: physics time step [s] (default 0.5 ms); accepted range 0.1 ms to 5 ms.
+    gui: open pybullet's GUI instead of a DIRECT client.
+    solver_iterations: constraint solver iterations per step.
+    gravity_m_s2: gravity along z [m/s^2].
+    box_spacing_m: distance between the pick and place box centres [m] (0.96).
+    floor_friction: ``lateralFriction`` of the box floors and walls.
+    """
+
+    dt_s: float = 0.0005
+    gui: bool = False
+    solver_iterations: int = 50
+    gravity_m_s2: float = -9.81
+    box_spacing_m: float = 0.96
+    floor_friction: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.dt_s, (int, float)) and math.isfinite(self.dt_s) and 1e-4 <= self.dt_s <= 5e-3):
+            raise ValueError(f"dt_s must be between 0.0001 and 0.005 s, got {self.dt_s!r}")
+        if not (isinstance(self.solver_iterations, int) and self.solver_iterations >= 1):
+            raise ValueError(f"solver_iterations must be a positive integer, got {self.solver_iterations!r}")
+        if not math.isfinite(self.gravity_m_s2):
+            raise ValueError(f"gravity_m_s2 must be finite, got {self.gravity_m_s2!r}")
+        _finite_positive(self.box_spacing_m, "box_spacing_m")
+        _finite_positive(self.floor_friction, "floor_friction")
+
+
+@dataclass(frozen=True)
+class ContactPoint:
+    """One pybullet contact point, unpacked (``getContactPoints``).
+
+    Attributes
+    ----------
+    body_a, link_a, body_b, link_b: the pair (link -1 is a body's base).
+    position_on_a, position_on_b: world points on each surface [m] (3,).
+    normal_on_b: contact normal on B, pointing from B to A (3,).
+    distance_m: signed distance, negative when penetrating [m].
+    normal_force_n: normal force [N].
+    friction1_n, friction2_n: friction forces along the two lateral directions [N].
+    friction_dir1, friction_dir2: those directions (3,).
+    """
+
+    body_a: int
+    body_b: int
+    link_a: int
+    link_b: int
+    position_on_a: np.ndarray
+    position_on_b: np.ndarray
+    normal_on_b: np.ndarray
+    distance_m: float
+    normal_force_n: float
+    friction1_n: float
+    friction_dir1: np.ndarray
+    friction2_n: float
+    friction_dir2: np.ndarray
+
+    @classmethod
+    def from_pybullet(cls, c: tuple) -> "ContactPoint":
+        return cls(
+            body_a=c[1],
+            body_b=c[2],
+            link_a=c[3],
+            link_b=c[4],
+            position_on_a=np.asarray(c[5]),
+            position_on_b=np.asarray(c[6]),
+            normal_on_b=np.asarray(c[7]),
+            distance_m=c[8],
+            normal_force_n=c[9],
+            friction1_n=c[10],
+            friction_dir1=np.asarray(c[11]),
+            friction2_n=c[12],
+            friction_dir2=np.asarray(c[13]),
+        )
+
+    @property
+    def penetration_m(self) -> float:
+        """Penetration depth, ``max(0, -distance)`` [m]."""
+        return max(0.0, -self.distance_m)
+
+    @property
+    def tangential_force(self) -> np.ndarray:
+        """Friction force vector on A... as pybullet reports it (world axes) [N]."""
+        return self.friction1_n * self.friction_dir1 + self.friction2_n * self.friction_dir2
+
+
+@dataclass(frozen=True)
+class PlanarBody:
+    """A body (or chain of bodies) constrained to the x-z plane.
+
+    Attributes
+    ----------
+    body_id: pybullet body id.
+    origin: world position of the fixed base, the zero of the planar joints [m] (3,).
+    shape_links: pybullet link indices that carry the collision shapes (the rigid parts).
+    radii_m: radius of each shape link's sphere [m].
+    masses_kg: mass of each shape link [kg].
+    planar_joints: the base chain's joint indices (x, z, rotation about y).
+    extra_joints: further free joints (e.g. the pendulum's hinge).
+    """
+
+    body_id: int
+    origin: np.ndarray
+    shape_links: tuple[int, ...]
+    radii_m: tuple[float, ...]
+    masses_kg: tuple[float, ...]
+    planar_joints: tuple[int, int, int] = (0, 1, 2)
+    extra_joints: tuple[int, ...] = ()
+
+    @property
+    def main_link(self) -> int:
+        """The first shape link: the part a gripper holds."""
+        return self.shape_links[0]
+
+    @property
+    def total_mass_kg(self) -> float:
+        return float(sum(self.masses_kg))
+
+
+@dataclass
+class _GripperIndex:
+    body_id: int
+    joint: dict[str, int] = field(default_factory=dict)
+    link: dict[str, int] = field(default_factory=dict)
+
+
+class World:
+    """A pybullet world with the gripper, the pick and place boxes and planar items.
+
+    Parameters
+    ----------
+    config: physics parameters.
+    urdf_path: gripper URDF (default: the shipped one, as for ``HandModel``).
+    carriage_start: initial carriage position (x, z) [m].
+    finger_start: initial finger angles [rad], ``FINGER_JOINTS`` order.
+    """
+
+    def __init__(
+        self,
+        config: WorldConfig | None = None,
+        urdf_path: str | Path | None = None,
+        carriage_start: tuple[float, float] = (0.0, 0.3),
+        finger_start: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
+    ) -> None:
+        self.config = WorldConfig() if config is None else config
+        self.cid = pb.connect(pb.GUI if self.config.gui else pb.DIRECT)
+        if self.cid < 0:
+            raise RuntimeError("could not start a pybullet client")
+        cid = self.cid
+        pb.resetSimulation(physicsClientId=cid)
+        pb.setGravity(0, 0, self.config.gravity_m_s2, physicsClientId=cid)
+        pb.setPhysicsEngineParameter(
+            fixedTimeStep=self.config.dt_s,
+            numSolverIterations=self.config.solver_iterations,
+            numSubSteps=0,
+            contactSlop=0.0,
+            deterministicOverlappingPairs=1,
+            physicsClientId=cid,
+        )
+        self.time_s = 0.0
+        self.steps = 0
+        path = default_urdf_path() if urdf_path is None else Path(urdf_path)
+        if not path.is_file():
+            raise FileNotFoundError(f"URDF file not found: {path}")
+        self.boxes = (
+            BoxGeometry(centre_x_m=0.0),
+            BoxGeometry(centre_x_m=self.config.box_spacing_m),
+        )
+        self.static_body_ids: list[int] = [self._add_box(b) for b in self.boxes]
+        gid = pb.loadURDF(
+            str(path),
+            basePosition=(0, 0, 0),
+            useFixedBase=True,
+            flags=pb.URDF_USE_INERTIA_FROM_FILE,
+            physicsClientId=cid,
+        )
+        self.gripper = _GripperIndex(body_id=gid)
+        for j in range(pb.getNumJoints(gid, physicsClientId=cid)):
+            info = pb.getJointInfo(gid, j, physicsClientId=cid)
+            self.gripper.joint[info[1].decode()] = j
+            self.gripper.link[info[12].decode()] = j
+        missing = [n for n in CARRIAGE_JOINTS + FINGER_JOINTS if n not in self.gripper.joint]
+        if missing:
+            raise ValueError(f"gripper URDF lacks joints {missing}")
+        self.carriage_joints = [self.gripper.joint[n] for n in CARRIAGE_JOINTS]
+        self.finger_joints = [self.gripper.joint[n] for n in FINGER_JOINTS]
+        self.all_joints = self.carriage_joints + self.finger_joints
+        #: phalanx links that own collision shapes, by name
+        self.phalanx_links = {
+            name: self.gripper.link[name]
+            for name in ("f1_proximal_link", "f1_distal_link", "f2_proximal_link", "f2_distal_link")
+        }
+        self.link_to_phalanx = {v: k for k, v in self.phalanx_links.items()}
+        for j in range(-1, pb.getNumJoints(gid, physicsClientId=cid)):
+            pb.changeDynamics(
+                gid, j, lateralFriction=GRIPPER_FRICTION, linearDamping=0.0, angularDamping=0.0,
+                jointDamping=0.0, physicsClientId=cid,
+            )
+        # default velocity motors off: fingers are torque-controlled
+        pb.setJointMotorControlArray(
+            gid, self.finger_joints, pb.VELOCITY_CONTROL, forces=[0.0] * 4, physicsClientId=cid
+        )
+        self.carriage_force_n = 5000.0
+        start = list(carriage_start) + list(finger_start)
+        for j, value in zip(self.all_joints, start):
+            pb.resetJointState(gid, j, value, 0.0, physicsClientId=cid)
+        self.set_carriage(carriage_start, (0.0, 0.0))
+        self.bodies: list[PlanarBody] = []
+
+    # ------------------------------------------------------------ scenery
+    def _add_box(self, box: BoxGeometry) -> int:
+        cid = self.cid
+        t = box.wall_thickness_m
+        half = (box.length_m / 2, box.depth_m / 2, t / 2)
+        wall = (t / 2, box.depth_m / 2, box.height_m / 2)
+        shapes = [
+            pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=cid),
+            pb.createCollisionShape(pb.GEOM_BOX, halfExtents=wall, physicsClientId=cid),
+            pb.createCollisionShape(pb.GEOM_BOX, halfExtents=wall, physicsClientId=cid),
+        ]
+        visuals = [
+            pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=(0.3, 0.5, 0.8, 1), physicsClientId=cid),
+            pb.createVisualShape(pb.GEOM_BOX, halfExtents=wall, rgbaColor=(0.3, 0.5, 0.8, 0.6), physicsClientId=cid),
+            pb.createVisualShape(pb.GEOM_BOX, halfExtents=wall, rgbaColor=(0.3, 0.5, 0.8, 0.6), physicsClientId=cid),
+        ]
+        x0, z0 = box.centre_x_m, box.floor_z_m
+        positions = [
+            (0, 0, 0),
+            (-box.length_m / 2 - t / 2, 0, t / 2 + box.height_m / 2),
+            (box.length_m / 2 + t / 2, 0, t / 2 + box.height_m / 2),
+        ]
+        body = pb.createMultiBody(
+            baseMass=0,
+            baseCollisionShapeIndex=-1,
+            basePosition=(x0, 0, z0 - t / 2),
+            linkMasses=[0, 0, 0],
+            linkCollisionShapeIndices=shapes,
+            linkVisualShapeIndices=visuals,
+            linkPositions=positions,
+            linkOrientations=[(0, 0, 0, 1)] * 3,
+            linkInertialFramePositions=[(0, 0, 0)] * 3,
+            linkInertialFrameOrientations=[(0, 0, 0, 1)] * 3,
+            linkParentIndices=[0, 0, 0],
+            linkJointTypes=[pb.JOINT_FIXED] * 3,
+            linkJointAxis=[(0, 0, 1)] * 3,
+            physicsClientId=cid,
+        )
+        for j in range(-1, 3):
+            pb.changeDynamics(body, j, lateralFriction=self.config.floor_friction, physicsClientId=cid)
+        return body
+
+    def add_planar_spheres(
+        self,
+        origin: tuple[float, float, float] | np.ndarray,
+        radii_m: tuple[float, ...],
+        masses_kg: tuple[float, ...],
+        stiffness_n_per_m: float | tuple[float, ...],
+        damping_n_s_per_m: float | tuple[float, ...],
+        lateral_friction: float,
+        hinges: tuple[tuple[int, float], ...] = (),
+        rgba: tuple[float, float, float, float] = (0.9, 0.55, 0.2, 1.0),
+    ) -> PlanarBody:
+        """Add a planar item: sphere 0 on the planar chain (x, z, rotation about y), and each
+        further sphere ``i`` hanging from a free hinge (about y) at the centre of sphere
+        ``hinges[i-1][0]``, ``hinges[i-1][1]`` [m] below it at rest (pendulums, trees of them).
+        Soft contact on every sphere; the spheres of one body do not collide with each other.
+
+        Parameters
+        ----------
+        origin: world position of sphere 0's centre at rest [m].
+        radii_m, masses_kg: per sphere [m], [kg].
+        stiffness_n_per_m, damping_n_s_per_m: contact k [N/m] and d [N s/m], one or per sphere.
+        lateral_friction: the spheres' ``lateralFriction`` (pair coefficient = product).
+        hinges: (parent sphere index, centre distance [m]) for spheres 1, 2, ...
+        """
+        n = len(radii_m)
+        if n < 1 or len(masses_kg) != n or len(hinges) != n - 1:
+            raise ValueError("radii_m, masses_kg and hinges do not describe one body")
+        ks = np.broadcast_to(np.asarray(stiffness_n_per_m, dtype=float), (n,))
+        ds = np.broadcast_to(np.asarray(damping_n_s_per_m, dtype=float), (n,))
+        for i in range(n):
+            _finite_positive(float(radii_m[i]), "radius_m")
+            _finite_positive(float(masses_kg[i]), "mass_kg")
+            _finite_positive(float(ks[i]), "stiffness_n_per_m")
+            _finite_positive(float(ds[i]), "damping_n_s_per_m")
+        for i, (parent, length) in enumerate(hinges, start=1):
+            if not (0 <= parent < i):
+                raise ValueError(f"hinge of sphere {i}: parent must be an earlier sphere, got {parent}")
+            _finite_positive(float(length), "hinge length_m")
+        cid = self.cid
+        tiny = 1e-4
+        col = [-1, -1]
+        vis = [-1, -1]
+        masses = [tiny, tiny]
+        link_pos = [(0, 0, 0), (0, 0, 0)]
+        parents = [0, 1]
+        types = [pb.JOINT_PRISMATIC, pb.JOINT_PRISMATIC]
+        axes = [(1, 0, 0), (0, 0, 1)]
+        inertial = [(0, 0, 0), (0, 0, 0)]
+        drop = [0.0] + [float(length) for _, length in hinges]  # hinge -> centre, per sphere
+        for i, (r, m) in enumerate(zip(radii_m, masses_kg)):
+            # link frame at the hinge (the parent's centre); centre of mass and sphere
+            # ``drop[i]`` below it (pybullet: joint frames relative to the parent link frame)
+            centre = (0.0, 0.0, -drop[i])
+            col.append(pb.createCollisionShape(pb.GEOM_SPHERE, radius=float(r), collisionFramePosition=centre, physicsClientId=cid))
+            vis.append(pb.createVisualShape(pb.GEOM_SPHERE, radius=float(r), visualFramePosition=centre, rgbaColor=rgba, physicsClientId=cid))
+            masses.append(float(m))
+            inertial.append(centre)
+            if i == 0:
+                link_pos.append((0, 0, 0))
+                parents.append(2)  # the z slider (pybullet parent indices are link index + 1)
+            else:
+                parent = hinges[i - 1][0]
+                link_pos.append((0.0, 0.0, -drop[parent]))
+                parents.append(parent + 3)
+            types.append(pb.JOINT_REVOLUTE)
+            axes.append((0, 1, 0))
+        k = len(masses)
+        body = pb.createMultiBody(
+            baseMass=0,
+            baseCollisionShapeIndex=-1,
+            basePosition=tuple(float(c) for c in origin),
+            linkMasses=masses,
+            linkCollisionShapeIndices=col,
+            linkVisualShapeIndices=vis,
+            linkPositions=link_pos,
+            linkOrientations=[(0, 0, 0, 1)] * k,
+            linkInertialFramePositions=inertial,
+            linkInertialFrameOrientations=[(0, 0, 0, 1)] * k,
+            linkParentIndices=parents,
+            linkJointTypes=types,
+            linkJointAxis=axes,
+            physicsClientId=cid,
+        )
+        joints = list(range(k))
+        pb.setJointMotorControlArray(body, joints, pb.VELOCITY_CONTROL, forces=[0.0] * k, physicsClientId=cid)
+        for j in range(-1, k):
+            pb.changeDynamics(
+                body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                lateralFriction=lateral_friction, physicsClientId=cid,
+            )
+        for i in range(n):
+            pb.changeDynamics(
+                body, i + 2, contactStiffness=float(ks[i]), contactDamping=float(ds[i]),
+                physicsClientId=cid,
+            )
+        item = PlanarBody(
+            body_id=body,
+            origin=np.asarray(origin, dtype=float),
+            shape_links=tuple(range(2, k)),
+            radii_m=tuple(float(r) for r in radii_m),
+            masses_kg=tuple(float(m) for m in masses_kg),
+            extra_joints=tuple(range(3, k)),
+        )
+        self.bodies.append(item)
+        return item
+
+    # ------------------------------------------------------------ gripper I/O
+    def set_finger_torques(self, tau_nm: np.ndarray) -> None:
+        """Finger joint torques [N m] (``FINGER_JOINTS`` order), for the next step only."""
+        pb.setJointMotorControlArray(
+            self.gripper.body_id, self.finger_joints, pb.TORQUE_CONTROL,
+            forces=[float(t) for t in tau_nm], physicsClientId=self.cid,
+        )
+
+    def set_carriage(self, position: tuple[float, float], velocity: tuple[float, float]) -> None:
+        """Carriage set-point (x, z) [m] and (vx, vz) [m/s], tracked by position control."""
+        pb.setJointMotorControlArray(
+            self.gripper.body_id, self.carriage_joints, pb.POSITION_CONTROL,
+            targetPositions=[float(position[0]), float(position[1])],
+            targetVelocities=[float(velocity[0]), float(velocity[1])],
+            forces=[self.carriage_force_n] * 2,
+            positionGains=[0.2, 0.2], velocityGains=[1.0, 1.0],
+            physicsClientId=self.cid,
+        )
+
+    def gripper_joint_states(self) -> tuple[np.ndarray, np.ndarray]:
+        """Measured ``q`` [m, rad] and ``v`` [m/s, rad/s] in Pinocchio order."""
+        states = pb.getJointStates(self.gripper.body_id, self.all_joints, physicsClientId=self.cid)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def link_pose(self, link: int, body: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """World position [m] and rotation matrix of a link's frame (URDF link frame)."""
+        body = self.gripper.body_id if body is None else body
+        s = pb.getLinkState(body, link, computeForwardKinematics=1, physicsClientId=self.cid)
+        pos = np.asarray(s[4])
+        rot = np.asarray(pb.getMatrixFromQuaternion(s[5], physicsClientId=self.cid)).reshape(3, 3)
+        return pos, rot
+
+    def link_velocity(self, link: int, body: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """World linear velocity of a link frame's origin [m/s] and angular velocity [rad/s]."""
+        body = self.gripper.body_id if body is None else body
+        s = pb.getLinkState(body, link, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=self.cid)
+        return np.asarray(s[6]), np.asarray(s[7])
+
+    # ------------------------------------------------------------ items
+    def body_state(self, item: PlanarBody) -> tuple[np.ndarray, np.ndarray]:
+        """Planar chain joints ``(x, z, theta_y, hinges...)`` and their rates."""
+        joints = list(item.planar_joints) + list(item.extra_joints)
+        states = pb.getJointStates(item.body_id, joints, physicsClientId=self.cid)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def sphere_positions(self, item: PlanarBody) -> np.ndarray:
+        """World centres of an item's spheres [m] (n, 3)."""
+        return np.array(
+            [pb.getLinkState(item.body_id, l, physicsClientId=self.cid)[0] for l in item.shape_links]
+        )
+
+    def reset_body(self, item: PlanarBody, x: float = 0.0, z: float = 0.0) -> None:
+        """Put a planar body at ``origin + (x, 0, z)`` at rest."""
+        joints = list(item.planar_joints) + list(item.extra_joints)
+        values = [x, z] + [0.0] * (len(joints) - 2)
+        for j, val in zip(joints, values):
+            pb.resetJointState(item.body_id, j, val, 0.0, physicsClientId=self.cid)
+
+    def apply_planar_force(self, item: PlanarBody, fx: float, fz: float) -> None:
+        """A force (fx, fz) [N] on the item's planar chain for the next step (its prismatic
+        joints): used for net links and external test loads."""
+        pb.setJointMotorControlArray(
+            item.body_id, [item.planar_joints[0], item.planar_joints[1]], pb.TORQUE_CONTROL,
+            forces=[float(fx), float(fz)], physicsClientId=self.cid,
+        )
+
+    def set_link_friction(self, body: int, link: int, lateral_friction: float) -> None:
+        """Change one link's ``lateralFriction`` (effective from the next step)."""
+        pb.changeDynamics(body, link, lateralFriction=lateral_friction, physicsClientId=self.cid)
+
+    def contacts(self, body_a: int, body_b: int | None = None) -> list[ContactPoint]:
+        """Contact points of ``body_a`` (with ``body_b`` only, when given), unpacked."""
+        if body_b is None:
+            raw = pb.getContactPoints(bodyA=body_a, physicsClientId=self.cid)
+        else:
+            raw = pb.getContactPoints(bodyA=body_a, bodyB=body_b, physicsClientId=self.cid)
+        return [ContactPoint.from_pybullet(c) for c in raw]
+
+    def gripper_contacts(self) -> list[ContactPoint]:
+        """All contacts of the gripper (A = gripper)."""
+        return self.contacts(self.gripper.body_id)
+
+    # ------------------------------------------------------------ stepping
+    def step(self) -> None:
+        """Advance the physics by one time step."""
+        pb.stepSimulation(physicsClientId=self.cid)
+        self.steps += 1
+        self.time_s = self.steps * self.config.dt_s
+
+    def close(self) -> None:
+        """Disconnect the client (idempotent)."""
+        if self.cid >= 0:
+            try:
+                pb.disconnect(physicsClientId=self.cid)
+            finally:
+                self.cid = -1
+
+    def __enter__(self) -> "World":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass
