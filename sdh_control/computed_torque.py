@@ -38,6 +38,7 @@ __all__ = [
     "object_dynamics",
     "wrap_angle",
     "grip_internal_force",
+    "max_grip_force",
 ]
 
 
@@ -232,6 +233,7 @@ class ComputedTorque:
         x_ddot_d: np.ndarray,
         fn_ref_n: float,
         carriage_acc: np.ndarray | None = None,
+        kinematics: GraspKinematics | None = None,
     ) -> CTResult:
         """Finger torques for the measured joints and the estimated object state.
 
@@ -243,6 +245,8 @@ class ComputedTorque:
         x_d, x_dot_d, x_ddot_d: desired pose, rate and acceleration (3,) each.
         fn_ref_n: reference gripping force, the sum of both normal forces [N].
         carriage_acc: palm acceleration (x, z) [m/s^2], fed to RNEA; default zero.
+        kinematics: grasp kinematics already computed for this ``q, v`` and these contacts
+            (e.g. by the estimator) with the model updated; default: computed here.
         """
         if not (math.isfinite(fn_ref_n) and fn_ref_n >= 0):
             raise ValueError(f"fn_ref_n must be finite and non-negative, got {fn_ref_n!r}")
@@ -250,8 +254,11 @@ class ComputedTorque:
         x = np.asarray(x, dtype=float)
         x_dot = np.asarray(x_dot, dtype=float)
         a_c = np.zeros(2) if carriage_acc is None else np.asarray(carriage_acc, dtype=float)
-        model.update(q, v)
-        kin = grasp_kinematics(model, contacts, np.array([x[0], 0.0, x[1]]))
+        if kinematics is None:
+            model.update(q, v)
+            kin = grasp_kinematics(model, contacts, np.array([x[0], 0.0, x[1]]))
+        else:
+            kin = kinematics
         err = x - np.asarray(x_d, dtype=float)
         err[2] = wrap_angle(err[2])
         err_dot = x_dot - np.asarray(x_dot_d, dtype=float)
@@ -285,6 +292,20 @@ class ComputedTorque:
             saturated=bool(np.any(tau_sat != tau)),
             kinematics=kin,
         )
+
+
+def max_grip_force(result: CTResult, fn_ref_n: float, effort_nm: np.ndarray) -> float:
+    """Largest reference gripping force [N] the joint torque limits allow, the other torques
+    of ``result`` (computed with ``fn_ref_n``) unchanged: grip torques are linear in f_n."""
+    if fn_ref_n <= 1e-9:
+        return math.inf
+    per_newton = result.tau_grip_nm / fn_ref_n
+    rest = result.tau_unsaturated_nm - result.tau_grip_nm
+    best = math.inf
+    for u, r, e in zip(per_newton, rest, effort_nm):
+        if abs(u) > 1e-12:
+            best = min(best, (e - math.copysign(1.0, u) * r) / abs(u))
+    return max(best, 0.0)
 
 
 def combined_dynamics(
