@@ -234,6 +234,7 @@ class ComputedTorque:
         fn_ref_n: float,
         carriage_acc: np.ndarray | None = None,
         kinematics: GraspKinematics | None = None,
+        object_mass_kg: float | None = None,
     ) -> CTResult:
         """Finger torques for the measured joints and the estimated object state.
 
@@ -247,6 +248,9 @@ class ComputedTorque:
         carriage_acc: palm acceleration (x, z) [m/s^2], fed to RNEA; default zero.
         kinematics: grasp kinematics already computed for this ``q, v`` and these contacts
             (e.g. by the estimator) with the model updated; default: computed here.
+        object_mass_kg: an online estimate of the object's mass [kg] that replaces the
+            nominal model's (see :class:`sdh_control.estimation.MassAdaptation`); the
+            inertia scales with it.
         """
         if not (math.isfinite(fn_ref_n) and fn_ref_n >= 0):
             raise ValueError(f"fn_ref_n must be finite and non-negative, got {fn_ref_n!r}")
@@ -267,10 +271,13 @@ class ComputedTorque:
         qdd[model.carriage_idx] = a_c
         qdd[model.finger_idx] = _fgc_finger_accelerations(model, kin, acc_cmd, x_dot[2], a_c)
         tau_g = model.rnea(q, v, qdd)[model.finger_idx]
-        w_o = object_dynamics(self.obj, acc_cmd, model.gravity_world[2])
+        obj = self.obj
+        if object_mass_kg is not None and object_mass_kg != obj.mass_kg:
+            obj = ObjectModel(object_mass_kg, obj.radius_m, obj.inertia_kg_m2 * object_mass_kg / obj.mass_kg)
+        w_o = object_dynamics(obj, acc_cmd, model.gravity_world[2])
         f_fingers = np.linalg.solve(kin.J.T, tau_g)
         wrench = kin.G @ f_fingers + w_o
-        g_pinv = np.linalg.pinv(kin.G)
+        g_pinv = kin.G_pinv
         f_int = grip_internal_force(kin, fn_ref_n)
         f_null = f_fingers - g_pinv @ (kin.G @ f_fingers)
         tau_grip = kin.J.T @ f_int

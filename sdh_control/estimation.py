@@ -1,9 +1,14 @@
 """Object state estimated from what a gripper measures: joint angles and velocities and the
 pads' centres of pressure (no vision, no simulator truth).
 
-The object frame is the thesis' grasp frame (Fig. 3-6): its origin midway between the two
-contact points (each finger's COP), its angle ``phi`` that of the line from the finger-1
-contact to the finger-2 contact, about the plane normal ``-y``. Its twist follows from the
+The object frame's origin is the item's centre, found from the two contacts (each finger's
+COP on its pad) and the pad normals by assuming the gripped part is locally a sphere:
+``c_1 + R n_1 = c_2 + R n_2`` gives the radius ``R`` and the centre, for any tilt of the pads
+(:func:`sphere_centre`). The contact midpoint (the thesis' Fig. 3-6 origin) is not a material
+point of a ball once it rolls on the pads: with tilted pads it lies ``R sin(tilt)`` below the
+centre, and a controller regulating it curls the fingers ever further (measured: the distal
+joints closed by 0.2 rad in 0.5 s). The frame's angle ``phi`` is that of the line from the
+finger-1 contact to the finger-2 contact, about the plane normal ``-y`` (the grasp frame). Its twist follows from the
 fundamental grasping constraint (eq. 3-60): the contact points move with the fingers,
 ``v_c = J_h theta_dot + J_carriage p_dot = G^T zeta``, so ``zeta = (G^+)^T v_c``.
 """
@@ -19,7 +24,7 @@ from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel, PadPoint
 
-__all__ = ["ObjectEstimate", "ObjectEstimator", "finger_contacts"]
+__all__ = ["ObjectEstimate", "ObjectEstimator", "MassAdaptation", "finger_contacts", "sphere_centre"]
 
 
 def finger_contacts(meas: Measurement) -> tuple[PadPoint | None, PadPoint | None]:
@@ -36,6 +41,24 @@ def finger_contacts(meas: Measurement) -> tuple[PadPoint | None, PadPoint | None
     return out[0], out[1]
 
 
+def sphere_centre(points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, float]:
+    """Centre [m] (3,) and radius [m] of the sphere touched at two points with inward normals.
+
+    Least squares solution of ``c_1 + R n_1 = c_2 + R n_2`` for ``R``:
+    ``R = (c_2 - c_1) . (n_1 - n_2) / |n_1 - n_2|^2``; the centre is the mean of
+    ``c_i + R n_i``. Falls back to the contact midpoint (radius NaN) when the normals are
+    nearly parallel or the result is not a positive radius below 0.5 m.
+    """
+    dn = normals[0] - normals[1]
+    den = float(dn @ dn)
+    if den > 1e-6:
+        radius = float((points[1] - points[0]) @ dn) / den
+        if 0.0 < radius < 0.5:
+            centre = 0.5 * (points[0] + points[1] + radius * (normals[0] + normals[1]))
+            return centre, radius
+    return 0.5 * (points[0] + points[1]), math.nan
+
+
 @dataclass(frozen=True)
 class ObjectEstimate:
     """Estimated planar object state.
@@ -44,6 +67,7 @@ class ObjectEstimate:
     ----------
     valid: both fingers feel contact (otherwise pose and twist are NaN).
     pose: (x [m], z [m], phi [rad]) in the world.
+    radius_m: estimated radius of the gripped part [m] (NaN when not estimable).
     twist: (vx, vz [m/s], omega [rad/s]).
     contacts: the contact points used (finger 1, finger 2).
     kinematics: the grasp kinematics at those contacts (None when not valid).
@@ -52,6 +76,7 @@ class ObjectEstimate:
     valid: bool
     pose: np.ndarray
     twist: np.ndarray
+    radius_m: float
     contacts: tuple[PadPoint | None, PadPoint | None]
     kinematics: GraspKinematics | None
 
@@ -68,13 +93,52 @@ class ObjectEstimator:
     def estimate(self, meas: Measurement) -> ObjectEstimate:
         contacts = finger_contacts(meas)
         if contacts[0] is None or contacts[1] is None:
-            return ObjectEstimate(False, _NAN3.copy(), _NAN3.copy(), contacts, None)
+            return ObjectEstimate(False, _NAN3.copy(), _NAN3.copy(), math.nan, contacts, None)
         model = self.model
         model.update(meas.q, meas.v)
-        kin = grasp_kinematics(model, (contacts[0], contacts[1]))
+        pts = np.array([model.pad_point_world(c) for c in contacts])
+        nrm = np.array([model.pad_normal_world(c.pad) for c in contacts])
+        centre, radius = sphere_centre(pts, nrm)
+        kin = grasp_kinematics(model, (contacts[0], contacts[1]), centre)
         d = kin.points[1] - kin.points[0]
         phi = math.atan2(d[2], d[0])
-        centre = kin.object_position
         v_contacts = kin.J @ meas.v[model.finger_idx] + kin.J_carriage @ meas.v[model.carriage_idx]
-        twist = np.linalg.pinv(kin.G).T @ v_contacts
-        return ObjectEstimate(True, np.array([centre[0], centre[2], phi]), twist, contacts, kin)
+        twist = kin.G_pinv.T @ v_contacts
+        return ObjectEstimate(True, np.array([centre[0], centre[2], phi]), twist, radius, contacts, kin)
+
+
+class MassAdaptation:
+    """Online estimate of the grasped object's mass from the vertical pose error.
+
+    The computed-torque law carries the object's weight with its model mass; a heavier item
+    sags below the desired pose and a lighter one is pushed above it, until ``Kp e`` makes up
+    the difference (the law has no integral action), and a sagging or rising item rolls or
+    slides along the pads. A gradient law ``m_dot = -rate * e_z`` (``e_z = z - z_d`` [m])
+    removes that steady error, i.e. it estimates the mass the fingers really carry. Not in the
+    thesis (its chapter 7 recommends adaptive model parameters); ``rate = 0`` switches it off.
+
+    Parameters
+    ----------
+    initial_kg: start value, the nominal model's mass [kg].
+    rate_kg_per_m_s: adaptation gain [kg/(m s)].
+    bounds_kg: clamp of the estimate [kg].
+    """
+
+    def __init__(self, initial_kg: float, rate_kg_per_m_s: float, bounds_kg: tuple[float, float] = (0.01, 5.0)) -> None:
+        if not (math.isfinite(initial_kg) and initial_kg > 0):
+            raise ValueError(f"initial_kg must be positive and finite, got {initial_kg!r}")
+        if not (math.isfinite(rate_kg_per_m_s) and rate_kg_per_m_s >= 0):
+            raise ValueError(f"rate_kg_per_m_s must be finite and non-negative, got {rate_kg_per_m_s!r}")
+        lo, hi = bounds_kg
+        if not (0 < lo <= initial_kg <= hi):
+            raise ValueError(f"bounds_kg must satisfy 0 < low <= initial_kg <= high, got {bounds_kg!r}")
+        self.initial_kg = float(initial_kg)
+        self.rate = float(rate_kg_per_m_s)
+        self.bounds = (float(lo), float(hi))
+        self.mass_kg = self.initial_kg
+
+    def update(self, error_z_m: float, dt_s: float) -> float:
+        """Advance by ``dt_s`` [s] with the vertical pose error [m]; returns the estimate [kg]."""
+        m = self.mass_kg - self.rate * error_z_m * dt_s
+        self.mass_kg = min(max(m, self.bounds[0]), self.bounds[1])
+        return self.mass_kg

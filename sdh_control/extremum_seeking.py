@@ -49,10 +49,15 @@ class ExtremumSeeking:
     def reset(self) -> None:
         self.fn_ref_n = self.params.fn_init_n
 
-    def update(self, eta1_f: float, eta2_f: float, dt_s: float, fn_limit_n: float = math.inf) -> float:
+    def update(
+        self, eta1_f: float, eta2_f: float, dt_s: float, fn_limit_n: float = math.inf,
+        gamma: float | None = None,
+    ) -> float:
         """Advance by ``dt_s`` [s] with the filtered slips [m/s]; returns ``f_n,ref`` [N],
-        clamped at ``fn_limit_n`` (the hardware's largest achievable gripping force)."""
-        rate = self.params.gamma_n_per_m * (abs(eta1_f) + abs(eta2_f))
+        clamped at ``fn_limit_n`` (the hardware's largest achievable gripping force).
+        ``gamma`` [N/m] overrides the gain for this step (e.g. a probing gain while lifting)."""
+        g = self.params.gamma_n_per_m if gamma is None else gamma
+        rate = g * (abs(eta1_f) + abs(eta2_f))
         self.fn_ref_n = min(self.fn_ref_n + rate * dt_s, fn_limit_n)
         return self.fn_ref_n
 

@@ -13,17 +13,13 @@ Appendix D, with the finger joints as columns.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
-from sdh_control.grasp import (
-    contact_rotation,
-    grasp_quality,
-    hand_object_jacobian,
-    planar_grasp_matrix,
-    GraspQuality,
-)
+from sdh_control.grasp import GraspQuality, grasp_quality
 from sdh_control.model import HandModel, PadPoint
 
 __all__ = ["GraspKinematics", "grasp_kinematics", "perp"]
@@ -58,10 +54,17 @@ class GraspKinematics:
     J: np.ndarray
     J_carriage: np.ndarray
 
-    @property
+    @cached_property
+    def G_pinv(self) -> np.ndarray:
+        """Moore-Penrose inverse of G (4 x 3): ``G^T (G G^T)^-1`` (G has full row rank for
+        two distinct contacts)."""
+        g = self.G
+        return g.T @ np.linalg.inv(g @ g.T)
+
+    @cached_property
     def H(self) -> np.ndarray:
         """Planar hand-object Jacobian ``H = (G^+)^T J_h`` (3 x 4), eq. 3-14."""
-        return hand_object_jacobian(self.G, self.J)
+        return self.G_pinv.T @ self.J
 
     def quality(self) -> GraspQuality:
         """Q1, Q2 (the GQM), Q3 of the grasp (thesis 4-1-1)."""
@@ -75,6 +78,30 @@ class GraspKinematics:
     def grip_width(self) -> float:
         """Distance between the two contact points [m]."""
         return float(np.linalg.norm(self.points[1] - self.points[0]))
+
+
+def _planar_contact_rotation(normal: np.ndarray) -> np.ndarray:
+    """``contact_rotation`` for an in-plane unit normal without the input checks (hot path;
+    the pad normal comes from the model and is in the plane by construction)."""
+    nx, nz = float(normal[0]), float(normal[2])
+    norm = math.hypot(nx, nz)
+    nx, nz = nx / norm, nz / norm
+    # columns n = (nx, 0, nz), t = b x n = (-nz, 0, nx), b = (0, -1, 0)
+    return np.array([[nx, -nz, 0.0], [0.0, 0.0, -1.0], [nz, nx, 0.0]])
+
+
+def _planar_g(positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """Planar grasp matrix (3 x 2k), same as ``planar_grasp_matrix`` (tested), without checks."""
+    k = len(positions)
+    g = np.empty((3, 2 * k))
+    for i in range(k):
+        px, pz = positions[i, 0], positions[i, 2]
+        for j in range(2):
+            fx, fz = rotations[i, 0, j], rotations[i, 2, j]
+            g[0, 2 * i + j] = fx
+            g[1, 2 * i + j] = fz
+            g[2, 2 * i + j] = px * fz - pz * fx
+    return g
 
 
 def grasp_kinematics(
@@ -97,8 +124,8 @@ def grasp_kinematics(
     if object_position is None:
         object_position = 0.5 * (points[0] + points[1])
     object_position = np.asarray(object_position, dtype=float)
-    rotations = np.array([contact_rotation(model.pad_normal_world(c.pad)) for c in contacts])
-    G = planar_grasp_matrix(points - object_position, rotations)
+    rotations = np.array([_planar_contact_rotation(model.pad_normal_world(c.pad)) for c in contacts])
+    G = _planar_g(points - object_position, rotations)
     J = np.zeros((4, 4))
     Jc = np.zeros((4, 2))
     for i, c in enumerate(contacts):

@@ -33,6 +33,7 @@ __all__ = [
     "JointLimits",
     "HandModel",
     "default_urdf_path",
+    "cross3",
 ]
 
 CARRIAGE_JOINTS: tuple[str, ...] = ("carriage_x", "carriage_z")
@@ -45,6 +46,13 @@ PAD_FRAMES: tuple[str, ...] = (
 )
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (``np.cross`` costs ~40 us on tiny arrays; this ~1 us)."""
+    a0, a1, a2 = a.tolist() if isinstance(a, np.ndarray) else a
+    b0, b1, b2 = b.tolist() if isinstance(b, np.ndarray) else b
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
 
 
 def default_urdf_path() -> Path:
@@ -239,8 +247,8 @@ class HandModel:
         vel = pin.getFrameVelocity(self.model, self.data, fid, _LWA)
         acc = pin.getFrameAcceleration(self.model, self.data, fid, _LWA)
         w, alpha = vel.angular, acc.angular
-        v_point = vel.linear + np.cross(w, r)
-        return acc.linear + np.cross(alpha, r) + np.cross(w, v_point)
+        v_point = vel.linear + cross3(w, r)
+        return acc.linear + cross3(alpha, r) + cross3(w, v_point)
 
     # -------------------------------------------------------------- dynamics
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:

@@ -164,6 +164,12 @@ def build_product(world: World, product: Product, centre_xz: tuple[float, float]
     raise TypeError(f"cannot build product of type {type(product).__name__}")
 
 
+def _stable_dt(k: float, c: float, m: float) -> float:
+    """Largest step [s] with ``4 k dt^2 / m + 8 c dt / m < 4`` (explicit link forces)."""
+    a, b = 4 * k / m, 8 * c / m
+    return (-b + math.sqrt(b * b + 16 * a)) / (2 * a) * 0.999
+
+
 def _build_net(world: World, product: NetProduct, x0: float, z0: float) -> Item:
     geom = product.geometry()
     lateral = math.sqrt(product.item_friction.mu_static)
@@ -189,7 +195,16 @@ def _build_net(world: World, product: NetProduct, x0: float, z0: float) -> Item:
     a = np.concatenate([loop[:, 0], ties[:, 0]])
     b = np.concatenate([loop[:, 1], ties[:, 1]])
     rest = np.concatenate([geom.loop_rest_lengths_m, geom.tie_rest_lengths_m])
-    links = _NetLinks(a, b, rest, product.package.link_stiffness_n_per_m, product.package.link_damping_n_s_per_m)
+    k_link, c_link = product.package.link_stiffness_n_per_m, product.package.link_damping_n_s_per_m
+    dt = world.config.dt_s
+    margin = 4 * k_link * dt**2 / node.mass_kg + 8 * c_link * dt / node.mass_kg
+    if margin >= 4.0:
+        raise ValueError(
+            f"product '{product.product_id}': net links (k {k_link:g} N/m, c {c_link:g} N s/m, node "
+            f"{node.mass_kg * 1000:.2f} g) are unstable at dt_s = {dt:g} s; use dt_s <= "
+            f"{_stable_dt(k_link, c_link, node.mass_kg):.5f} s"
+        )
+    links = _NetLinks(a, b, rest, k_link, c_link)
     # the tie links pass through the oranges' spheres: no collision between a tie's ends
     for i, j in ties:
         pb.setCollisionFilterPair(

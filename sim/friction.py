@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
+from sdh_control.model import cross3
 from sim.sensors import TrueContact
 from sim.world import World
 
@@ -71,7 +72,7 @@ class FrictionSwitch:
 
     def _point_velocity(self, body: int, link: int, point: np.ndarray) -> np.ndarray:
         s = pb.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=self.world.cid)
-        return np.asarray(s[6]) + np.cross(np.asarray(s[7]), point - np.asarray(s[0]))
+        return np.asarray(s[6]) + cross3(s[7], (point - np.asarray(s[0])).tolist())
 
     def update(self, contacts: list[TrueContact]) -> None:
         """Re-evaluate every phalanx from this step's contacts; switch where needed."""

@@ -7,9 +7,13 @@ Phases (thesis 5-6, 6; SPEC section 7), each with its start time in the result:
                until both pads feel contact; each finger stops where it touches;
 3. ``squeeze`` computed torque takes over; the reference force ramps to its initial value
                (ramped: pure force control onto the item gives an impact spike);
-4. ``excite``  (optional) the shake before transport (thesis 6-4);
-5. ``transport`` the triangle path to the place box;
-6. ``hold``    at the place location.
+4. ``load``    (default on; not in the thesis) the palm lifts the item slowly off the floor
+               (20 mm at 50 mm/s) while extremum seeking runs with a high probing gain, so the
+               grip force reaches what the item's weight needs before any fast motion
+               (the "load" phase of Romano et al. 2011; docs/results.md says why);
+5. ``excite``  (optional) the shake before transport (thesis 6-4);
+6. ``transport`` the triangle path to the place box (starting from the lifted point);
+7. ``hold``    at the place location.
 
 Per control tick (one physics step): pybullet -> :class:`sim.sensors.PadSensors` ->
 :class:`~sdh_control.measurement.Measurement` -> estimator, slip filters, extremum seeking,
@@ -29,11 +33,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sdh_control.computed_torque import ComputedTorque, CTGains, ObjectModel, max_grip_force
-from sdh_control.estimation import ObjectEstimator
+from sdh_control.estimation import MassAdaptation, ObjectEstimator
 from sdh_control.extremum_seeking import ESCParams, ExtremumSeeking, plan_excitation
 from sdh_control.model import HandModel
 from sdh_control.tactile import SlipFilter, SlipFilterParams
-from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath
+from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, synchronised_segment
 from sim.builders import Item, build_product, rest_centre_height
 from sim.friction import FrictionModel, FrictionSwitch
 from sim.products import Product
@@ -42,7 +46,7 @@ from sim.world import World, WorldConfig
 
 __all__ = ["ScenarioConfig", "RunResult", "run_scenario", "PHASES"]
 
-PHASES = ("settle", "close", "squeeze", "excite", "transport", "hold")
+PHASES = ("settle", "close", "squeeze", "load", "excite", "transport", "hold")
 
 # Geometry of the planar SDH used for placing the palm (sim side, like a vision system would)
 _A, _B, _C, _L2, _E = 0.02858, 0.098, 0.0865, 0.0685, 0.01283
@@ -64,6 +68,16 @@ class ScenarioConfig:
     dt_s: physics and control step [s].
     kp, kd: computed-torque gains [1/s^2], [1/s].
     gamma: extremum-seeking gain [N/m]; fn_init_n: initial reference [N].
+    load_phase: lift the item slowly before transport with ``gamma_load`` (see above).
+    load_lift_m, load_speed_m_s: height [m] and speed [m/s] of that lift.
+    load_hold_s: pause at the top of the lift [s].
+    gamma_load: extremum-seeking gain during the load phase [N/m].
+    mass_rate, mass_rate_load: gain of the online mass estimate [kg/(m s)] after and during
+        the load phase (0: the nominal mass only); it does not run during the squeeze, when
+        the floor carries the item.
+    slip_on_m_s, slip_off_m_s: filtered slip above which a slip event starts, and below which
+        it ends [m/s]; when one ends, the desired pose is re-captured where the item now sits
+        (restoring the old pose would roll the item along the pads and read as more slip).
     constant_force_n: when set, no high level: the reference stays at this value [N].
     excite: shake before transport.
     mu_static, mu_kinetic: gripper-item friction (default: the product's).
@@ -85,6 +99,15 @@ class ScenarioConfig:
     gamma: float = 50.0
     fn_init_n: float = 2.45
     constant_force_n: float | None = None
+    load_phase: bool = True
+    load_lift_m: float = 0.02
+    load_speed_m_s: float = 0.05
+    gamma_load: float = 1000.0
+    load_hold_s: float = 0.1
+    mass_rate: float = 100.0
+    mass_rate_load: float = 1000.0
+    slip_on_m_s: float = 0.005
+    slip_off_m_s: float = 0.001
     excite: bool = False
     mu_static: float | None = None
     mu_kinetic: float | None = None
@@ -104,6 +127,18 @@ class ScenarioConfig:
         WorldConfig(dt_s=self.dt_s)  # validates dt_s
         CTGains(self.kp, self.kd)
         ESCParams(self.gamma, self.fn_init_n)
+        ESCParams(self.gamma_load, self.fn_init_n)
+        _positive(self.load_lift_m, "load_lift_m")
+        _positive(self.load_speed_m_s, "load_speed_m_s")
+        _positive(self.load_hold_s, "load_hold_s")
+        for name in ("mass_rate", "mass_rate_load"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be finite and non-negative, got {value!r}")
+        _positive(self.slip_on_m_s, "slip_on_m_s")
+        _positive(self.slip_off_m_s, "slip_off_m_s")
+        if self.slip_off_m_s >= self.slip_on_m_s:
+            raise ValueError("slip_off_m_s must be below slip_on_m_s")
         if self.constant_force_n is not None:
             _positive(self.constant_force_n, "constant_force_n")
         for name in ("mu_static", "mu_kinetic"):
@@ -149,7 +184,7 @@ class _Recorder:
         "t", "phase", "fn_ref", "fn_meas", "fn_true", "gqm", "slip_raw_1", "slip_raw_2",
         "slip_f_1", "slip_f_2", "palm_x", "palm_z", "item_x", "item_z", "est_x", "est_z",
         "pen_max", "tau_1", "tau_2", "tau_3", "tau_4", "kinetic",
-        "q_1", "q_2", "q_3", "q_4",
+        "q_1", "q_2", "q_3", "q_4", "mass_est",
         "c1_x", "c1_z", "c1_fx", "c1_fz", "c2_x", "c2_z", "c2_fx", "c2_fz",
     )
 
@@ -215,6 +250,7 @@ def _run(config: ScenarioConfig, world: World, item: Item, palm_z: float, finger
     estimator = ObjectEstimator(model)
     ct = ComputedTorque(model, config.nominal, CTGains(config.kp, config.kd), config.compensate_finger_squeeze)
     esc = ExtremumSeeking(ESCParams(config.gamma, config.fn_init_n))
+    mass = MassAdaptation(config.nominal.mass_kg, config.mass_rate)
     slip_params = SlipFilterParams(config.slip_cutoff_hz, 1.0 / dt)
     slip = [SlipFilter(slip_params) for _ in range(4)]
     fi = model.finger_idx
@@ -238,6 +274,9 @@ def _run(config: ScenarioConfig, world: World, item: Item, palm_z: float, finger
     rec = _Recorder(n_est, n_spheres)
     fn_ref = 0.0
     t_end = math.inf
+    load_lift_end = -1.0
+    slipping = False
+    reanchors = 0
     step = 0
     while True:
         t = world.time_s
@@ -272,26 +311,20 @@ def _run(config: ScenarioConfig, world: World, item: Item, palm_z: float, finger
                 lost_at, lost_reason = t, "fingers closed without feeling the item"
                 break
         elif phase == "squeeze" and t - t_phase >= config.squeeze_s:
-            path_t0 = t + (0.8 if config.excite else 0.0)
-            path = PickAndPlacePath(x0=palm_start[0], z0=palm_start[1], t0=path_t0)
-            segments = []
-            if config.excite:
-                shake = plan_excitation(path, t0=t)
-                segments.append((t, shake))
-                phases["excite"] = t
-                phase = "excite"
-            else:
-                phase = "transport"
-                phases["transport"] = t
-            segments.append((path.t0, path))
-            segments.append((path.t_end, Hold(path.end_pos, config.hold_s)))
-            trajectory = PalmTrajectory(phases=tuple(segments))
-            t_transport, t_hold = path.t0, path.t_end
-            t_end = path.t_end + config.hold_s
-        elif phase == "excite" and t >= t_transport:
-            phase, phases["transport"] = "transport", t
-        elif phase == "transport" and t >= t_hold:
-            phase, phases["hold"] = "hold", t
+            trajectory, starts = _palm_plan(config, t, palm_start)
+            t_end = trajectory.t_end
+            load_lift_end = starts.pop("_lift_end", -1.0)
+            phase = next(iter(starts))
+            phases.update(starts)
+        elif trajectory is not None:
+            for name, start in phases.items():
+                if PHASES.index(name) > PHASES.index(phase) and t >= start:
+                    if phase == "load" and x_offset is not None:
+                        # the item is lifted: its grasp pose, as it is now, is the one to hold
+                        est_now = estimator.estimate(meas)
+                        if est_now.valid:
+                            x_offset = est_now.pose - np.array([palm[0], palm[1], 0.0])
+                    phase = name
         if t >= t_end:
             break
         if trajectory is not None:
@@ -330,12 +363,28 @@ def _run(config: ScenarioConfig, world: World, item: Item, palm_z: float, finger
                 x_d = np.array([pos_d[0] + x_offset[0], pos_d[1] + x_offset[1], x_offset[2]])
                 xdot_d = np.array([vel_d[0], vel_d[1], 0.0])
                 xddot_d = np.array([acc_d[0], acc_d[1], 0.0])
+                # a slip event ends: the item sits elsewhere on the pads; hold it there
+                slip_now = max(abs(eta[0]), abs(eta[1]))
+                if slip_now > config.slip_on_m_s:
+                    slipping = True
+                elif slipping and slip_now < config.slip_off_m_s:
+                    slipping = False
+                    reanchors += 1
+                    x_offset = est.pose - np.array([palm[0], palm[1], 0.0])
+                    x_d = np.array([pos_d[0] + x_offset[0], pos_d[1] + x_offset[1], x_offset[2]])
                 res = ct.compute(q, v, est.contacts, pose, twist, x_d, xdot_d, xddot_d, fn_ref,
-                                 carriage_acc=np.array(acc_d), kinematics=est.kinematics)
+                                 carriage_acc=np.array(acc_d), kinematics=est.kinematics,
+                                 object_mass_kg=mass.mass_kg)
+                # mass from the pose error while the item sits still on the pads; not during
+                # a slip, when the pose error says where the item slid to, not what it weighs
+                if phase != "squeeze" and not slipping:
+                    mass.rate = config.mass_rate_load if phase == "load" else config.mass_rate
+                    mass.update(res.error[1], dt)
                 tau = res.tau_nm
                 gqm = est.kinematics.quality().q2
                 if config.constant_force_n is None and phase != "squeeze":
-                    esc.update(eta[0], eta[1], dt, max_grip_force(res, fn_ref, effort))
+                    esc.update(eta[0], eta[1], dt, max_grip_force(res, fn_ref, effort),
+                               gamma=config.gamma_load if t < load_lift_end else None)
         world.set_finger_torques(tau)
         item.apply_internal_forces(world)
         # --- monitoring
@@ -366,7 +415,7 @@ def _run(config: ScenarioConfig, world: World, item: Item, palm_z: float, finger
             cf = _finger_contact_summary(contacts)
             rec.add(
                 item.positions(world)[:, [0, 2]],
-                q_1=q[2], q_2=q[3], q_3=q[4], q_4=q[5],
+                q_1=q[2], q_2=q[3], q_3=q[4], q_4=q[5], mass_est=mass.mass_kg,
                 c1_x=cf[0][0], c1_z=cf[0][1], c1_fx=cf[0][2], c1_fz=cf[0][3],
                 c2_x=cf[1][0], c2_z=cf[1][1], c2_fx=cf[1][2], c2_fz=cf[1][3],
                 t=t, phase=PHASES.index(phase), fn_ref=fn_ref if phase not in ("settle", "close") else math.nan,
@@ -398,6 +447,35 @@ def _run(config: ScenarioConfig, world: World, item: Item, palm_z: float, finger
         wall_time_s=time.perf_counter() - wall0,
         steps=step,
     )
+
+
+def _palm_plan(config: ScenarioConfig, t0: float, start: tuple[float, float]) -> tuple[PalmTrajectory, dict[str, float]]:
+    """The palm's motion after the squeeze: [load lift] [shake] path hold, back to back;
+    returns it and the start time of each phase."""
+    segments = []
+    starts: dict[str, float] = {}
+    t = t0
+    pos = start
+    if config.load_phase:
+        top = (start[0], start[1] + config.load_lift_m)
+        lift = synchronised_segment(start, top, a_path=0.5, v_path=config.load_speed_m_s)
+        segments.append((t, lift))
+        starts["load"] = t
+        t += lift.duration
+        starts["_lift_end"] = t
+        segments.append((t, Hold(top, config.load_hold_s)))  # let the grip settle
+        t += config.load_hold_s
+        pos = top
+    path_t0 = t + (0.8 if config.excite else 0.0)
+    path = PickAndPlacePath(x0=pos[0], z0=pos[1], t0=path_t0)
+    if config.excite:
+        segments.append((t, plan_excitation(path, t0=t)))
+        starts["excite"] = t
+    segments.append((path.t0, path))
+    starts["transport"] = path.t0
+    segments.append((path.t_end, Hold(path.end_pos, config.hold_s)))
+    starts["hold"] = path.t_end
+    return PalmTrajectory(phases=tuple(segments)), starts
 
 
 def _finger_contact_summary(contacts) -> list[tuple[float, float, float, float]]:

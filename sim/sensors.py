@@ -133,7 +133,7 @@ class PadSensors:
                 )
                 p += self._scratch[pad]
             if self.noise is not None:
-                p[:] = self.noise.apply(p, self.rng)
+                self.noise.apply(p, self.rng)  # in place
             readings.append(read_pad(geom, p))
         return tuple(readings)
 

@@ -217,6 +217,9 @@ class World:
         finger_start: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
     ) -> None:
         self.config = WorldConfig() if config is None else config
+        path = default_urdf_path() if urdf_path is None else Path(urdf_path)
+        if not path.is_file():
+            raise FileNotFoundError(f"URDF file not found: {path}")
         self.cid = pb.connect(pb.GUI if self.config.gui else pb.DIRECT)
         if self.cid < 0:
             raise RuntimeError("could not start a pybullet client")
@@ -233,9 +236,6 @@ class World:
         )
         self.time_s = 0.0
         self.steps = 0
-        path = default_urdf_path() if urdf_path is None else Path(urdf_path)
-        if not path.is_file():
-            raise FileNotFoundError(f"URDF file not found: {path}")
         self.boxes = (
             BoxGeometry(centre_x_m=0.0),
             BoxGeometry(centre_x_m=self.config.box_spacing_m),

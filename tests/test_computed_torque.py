@@ -181,3 +181,27 @@ def test_validation() -> None:
         CTGains(kd=-1.0)
     assert ObjectModel(0.25, 0.05).inertia_kg_m2 == pytest.approx(0.4 * 0.25 * 0.05**2)
     assert wrap_angle(3 * math.pi) == pytest.approx(-math.pi)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_fast_planar_grasp_matrix_matches_grasp_layer(hand, seed) -> None:
+    """grasp_kinematics' unchecked planar G and contact rotations equal the grasp layer's."""
+    from sdh_control.grasp import contact_rotation, planar_grasp_matrix
+
+    q, v, contacts, x, x_dot, acc = random_grasp(hand, seed)
+    hand.update(q)
+    kin = grasp_kinematics(hand, contacts, np.array([x[0] + 0.01, 0.0, x[1] - 0.02]))
+    rots = np.array([contact_rotation(hand.pad_normal_world(c.pad)) for c in contacts])
+    np.testing.assert_allclose(kin.rotations, rots, atol=1e-12)
+    np.testing.assert_allclose(kin.G, planar_grasp_matrix(kin.points - kin.object_position, rots), atol=1e-12)
+
+
+def test_grasp_kinematics_pinv_and_h_match_the_grasp_layer(hand, ref_q) -> None:
+    from sdh_control.grasp import hand_object_jacobian
+
+    hand.update(ref_q)
+    kin = grasp_kinematics(hand, REF_CONTACTS)
+    np.testing.assert_allclose(kin.G_pinv, np.linalg.pinv(kin.G), atol=1e-12)
+    np.testing.assert_allclose(kin.H, hand_object_jacobian(kin.G, kin.J), atol=1e-12)
+    assert kin.quality().q2 == pytest.approx(0.0725, abs=1e-4)

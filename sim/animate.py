@@ -1,0 +1,340 @@
+"""Animation of a pick-and-place run: gripper, item and contact forces (like the thesis' videos).
+
+Each frame draws, from one recorded row of :class:`sim.scenario.RunResult.series`, the planar
+gripper (palm from the carriage position, phalanges from the finger joint angles through
+:class:`~sdh_control.model.HandModel` forward kinematics), the item's spheres, the total
+contact force of each finger on the item as an arrow, the pick and place boxes, and a text
+with time, phase and gripping forces. The left view shows the whole scene with the palm and
+item paths so far; the right view follows the palm (a 0.5 m window).
+
+The scene-drawing helpers (:func:`box_outlines`, :func:`gripper_outlines`) are shared with
+:mod:`sim.plots`. Everything is drawn on a :class:`matplotlib.figure.Figure` (Agg canvas):
+no pyplot, no global state.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib import animation
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, FancyArrowPatch, Polygon
+
+from sdh_control.model import HandModel
+from sim.world import BoxGeometry, WorldConfig
+
+__all__ = [
+    "animate_run",
+    "frame_indices",
+    "phase_spans",
+    "GripperOutline",
+    "default_boxes",
+    "box_outlines",
+    "gripper_outlines",
+    "PROXIMAL_LENGTH_M",
+    "DISTAL_LENGTH_M",
+    "PHALANX_WIDTH_M",
+    "FORCE_SCALE_M_PER_N",
+]
+
+PROXIMAL_LENGTH_M = 0.0865
+DISTAL_LENGTH_M = 0.0685
+PHALANX_WIDTH_M = 2 * 0.01283
+PALM_WIDTH_M = 0.11
+PALM_HEIGHT_M = 0.08
+JOINT_DEPTH_M = 0.098  # proximal joints below the palm origin
+FORCE_SCALE_M_PER_N = 0.02
+
+_LINKS = (
+    ("f1_proximal_link", PROXIMAL_LENGTH_M),
+    ("f1_distal_link", DISTAL_LENGTH_M),
+    ("f2_proximal_link", PROXIMAL_LENGTH_M),
+    ("f2_distal_link", DISTAL_LENGTH_M),
+)
+_FINGER_COLOURS = ("tab:blue", "tab:red")
+_BOX_COLOUR = (0.3, 0.5, 0.8)
+_VIEW_HALF_M = 0.25  # follow view: 0.5 m window
+
+
+# ------------------------------------------------------------------ scene geometry
+
+
+def default_boxes() -> tuple[BoxGeometry, BoxGeometry]:
+    """The pick box at x = 0 and the place box at the default spacing (0.96 m)."""
+    return BoxGeometry(centre_x_m=0.0), BoxGeometry(centre_x_m=WorldConfig().box_spacing_m)
+
+
+def box_outlines(box: BoxGeometry) -> list[np.ndarray]:
+    """Floor and the two walls of a box as closed (x, z) polygons (4 x 2 arrays) [m]."""
+    t, half, h = box.wall_thickness_m, box.length_m / 2, box.height_m
+    x0, z0 = box.centre_x_m, box.floor_z_m
+
+    def rect(xa: float, xb: float, za: float, zb: float) -> np.ndarray:
+        return np.array([[xa, za], [xb, za], [xb, zb], [xa, zb]])
+
+    return [
+        rect(x0 - half - t, x0 + half + t, z0 - t, z0),
+        rect(x0 - half - t, x0 - half, z0, z0 + h),
+        rect(x0 + half, x0 + half + t, z0, z0 + h),
+    ]
+
+
+@dataclass(frozen=True)
+class GripperOutline:
+    """The gripper in the plane [m]: palm polygon, the two knuckles (palm to proximal joint),
+    four phalanx polygons (f1 proximal, f1 distal, f2 proximal, f2 distal), joint centres
+    (4 x 2, same order) and fingertips (2 x 2)."""
+
+    palm: np.ndarray
+    knuckles: tuple[np.ndarray, ...]
+    phalanges: tuple[np.ndarray, ...]
+    joints: np.ndarray
+    tips: np.ndarray
+
+
+def gripper_outlines(model: HandModel, palm_xz: Sequence[float], q_fingers: Sequence[float]) -> GripperOutline:
+    """Forward kinematics of the gripper drawn as rectangles.
+
+    Parameters
+    ----------
+    model : the hand model (its data is overwritten by this call).
+    palm_xz : carriage (palm origin) position (x, z) [m].
+    q_fingers : finger angles f1_proximal, f1_distal, f2_proximal, f2_distal [rad].
+
+    Each phalanx is a rectangle of width ``PHALANX_WIDTH_M`` from its link origin along the
+    link's -z axis; the palm a 0.11 x 0.08 m rectangle below the palm origin.
+    """
+    px, pz = float(palm_xz[0]), float(palm_xz[1])
+    model.update(model.configuration((px, pz), np.asarray(q_fingers, dtype=float)))
+    phalanges = []
+    joints = []
+    tips = []
+    for name, length in _LINKS:
+        m = model.placement(name)
+        o = np.array([m.translation[0], m.translation[2]])
+        d = -np.array([m.rotation[0, 2], m.rotation[2, 2]])
+        d /= np.linalg.norm(d)
+        n = np.array([-d[1], d[0]]) * (PHALANX_WIDTH_M / 2)
+        end = o + length * d
+        phalanges.append(np.array([o + n, end + n, end - n, o - n]))
+        joints.append(o)
+        if "distal" in name:
+            tips.append(end)
+    w, h = PALM_WIDTH_M / 2, PALM_HEIGHT_M
+    palm = np.array([[px - w, pz - h], [px + w, pz - h], [px + w, pz], [px - w, pz]])
+    bases = []
+    for o in (joints[0], joints[2]):  # the knuckles: from each proximal joint up to the palm
+        b = PHALANX_WIDTH_M / 2
+        bases.append(np.array([[o[0] - b, o[1]], [o[0] + b, o[1]], [o[0] + b, pz - h], [o[0] - b, pz - h]]))
+    return GripperOutline(palm, tuple(bases), tuple(phalanges), np.array(joints), np.array(tips))
+
+
+# ------------------------------------------------------------------ frames
+
+
+def phase_spans(phases: dict[str, float], t_end: float) -> list[tuple[str, float, float]]:
+    """``(name, start, end)`` of each phase [s], in time order, from a run's ``phases``
+    (name -> start time); a phase ends where the next one starts, the last at ``t_end``."""
+    items = sorted(((float(t0), name) for name, t0 in phases.items() if np.isfinite(t0)))
+    spans = []
+    for k, (t0, name) in enumerate(items):
+        t1 = items[k + 1][0] if k + 1 < len(items) else max(float(t_end), t0)
+        spans.append((name, t0, t1))
+    return spans
+
+
+def _phase_at(spans: list[tuple[str, float, float]], t: float) -> str:
+    name = "?"
+    for n, t0, _ in spans:
+        if t >= t0 - 1e-12:
+            name = n
+    return name
+
+
+
+def frame_indices(t: np.ndarray, fps: float, speed: float = 1.0, max_frames: int | None = None) -> np.ndarray:
+    """Row indices of the series shown in each frame.
+
+    Frame ``k`` shows sim time ``t[0] + k * speed / fps`` (the last recorded row at or before
+    it), for every such time up to ``t[-1]``: ``floor((t[-1] - t[0]) * fps / speed) + 1``
+    frames. With more than ``max_frames`` the frame times are spread evenly over the whole
+    run instead (the animation then plays faster than ``speed``).
+    """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or len(t) == 0 or not np.all(np.isfinite(t)):
+        raise ValueError("t must be a non-empty 1-D array of finite times")
+    span = float(t[-1] - t[0])
+    n = int(math.floor(span * fps / speed + 1e-9)) + 1
+    if max_frames is not None and n > max_frames:
+        n = max_frames
+        times = np.linspace(t[0], t[-1], n) if n > 1 else np.array([t[0]])
+    else:
+        times = t[0] + np.arange(n) * (speed / fps)
+    idx = np.searchsorted(t, times + 1e-12, side="right") - 1
+    return np.clip(idx, 0, len(t) - 1)
+
+
+def _check_args(path: Path, fps: float, speed: float, max_frames: int | None) -> str:
+    for name, value in (("fps", fps), ("speed", speed)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    if max_frames is not None and not (isinstance(max_frames, int) and max_frames >= 1):
+        raise ValueError(f"max_frames must be a positive integer or None, got {max_frames!r}")
+    suffix = path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ValueError(f"unknown animation suffix {path.suffix!r}; use .gif or .mp4")
+    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
+        raise ValueError("MP4 needs ffmpeg on PATH; write a .gif instead")
+    return suffix
+
+
+class _SceneView:
+    """The artists of one axes: boxes (static), gripper, spheres, force arrows, trails."""
+
+    def __init__(self, ax, radii: np.ndarray, boxes, trails: bool) -> None:
+        self.ax = ax
+        for box in boxes:
+            for poly in box_outlines(box):
+                ax.add_patch(Polygon(poly, closed=True, fc=_BOX_COLOUR, ec="none", alpha=0.8, zorder=1))
+        ax.axhline(0.0, color="0.6", lw=0.6, zorder=0)
+        big = radii >= 0.5 * float(np.max(radii)) if len(radii) else np.array([], bool)
+        self.spheres = []
+        for r, is_big in zip(radii, big):
+            c = Circle((np.nan, np.nan), float(r), fc="orange" if is_big else "tab:green",
+                       ec="0.25", lw=0.6, alpha=0.9, zorder=3)
+            ax.add_patch(c)
+            self.spheres.append(c)
+        self.palm = Polygon(np.zeros((4, 2)), closed=True, fc="0.35", ec="0.1", lw=0.8, zorder=4)
+        ax.add_patch(self.palm)
+        self.knuckles = []
+        for i in range(2):
+            k = Polygon(np.zeros((4, 2)), closed=True, fc="0.5", ec="0.1", lw=0.6, zorder=4)
+            ax.add_patch(k)
+            self.knuckles.append(k)
+        self.phalanges = []
+        for i in range(4):
+            p = Polygon(np.zeros((4, 2)), closed=True, fc="0.7", ec=_FINGER_COLOURS[i // 2], lw=1.2, zorder=5)
+            ax.add_patch(p)
+            self.phalanges.append(p)
+        (self.joints,) = ax.plot([], [], "o", ms=3, color="0.1", zorder=6)
+        self.arrows = []
+        for colour in _FINGER_COLOURS:
+            a = FancyArrowPatch((0, 0), (0, 0), arrowstyle="-|>", mutation_scale=10, lw=1.8,
+                                color=colour, zorder=7)
+            a.set_visible(False)
+            ax.add_patch(a)
+            self.arrows.append(a)
+        self.trails = None
+        if trails:
+            (palm_trail,) = ax.plot([], [], "-", color="0.3", lw=0.8, alpha=0.7, zorder=2, label="palm path")
+            (item_trail,) = ax.plot([], [], "-", color="darkorange", lw=0.8, alpha=0.9, zorder=2, label="item path")
+            self.trails = (palm_trail, item_trail)
+
+    def update(self, s: dict[str, np.ndarray], i: int, outline: GripperOutline) -> None:
+        for c, xz in zip(self.spheres, s["spheres_xz"][i]):
+            c.set_center((float(xz[0]), float(xz[1])))
+        self.palm.set_xy(outline.palm)
+        for k, poly in zip(self.knuckles, outline.knuckles):
+            k.set_xy(poly)
+        for p, poly in zip(self.phalanges, outline.phalanges):
+            p.set_xy(poly)
+        self.joints.set_data(outline.joints[:, 0], outline.joints[:, 1])
+        for f, a in enumerate(self.arrows, start=1):
+            x, z = s[f"c{f}_x"][i], s[f"c{f}_z"][i]
+            fx, fz = s[f"c{f}_fx"][i], s[f"c{f}_fz"][i]
+            ok = bool(np.isfinite([x, z, fx, fz]).all() and math.hypot(fx, fz) > 1e-6)
+            a.set_visible(ok)
+            if ok:
+                a.set_positions((x, z), (x + FORCE_SCALE_M_PER_N * fx, z + FORCE_SCALE_M_PER_N * fz))
+        if self.trails is not None:
+            self.trails[0].set_data(s["palm_x"][: i + 1], s["palm_z"][: i + 1])
+            self.trails[1].set_data(s["item_x"][: i + 1], s["item_z"][: i + 1])
+
+
+def _fmt(value: float, unit: str) -> str:
+    return f"{value:5.2f} {unit}" if np.isfinite(value) else "  -- "
+
+
+def animate_run(result, path: str | Path, *, fps: float = 25, speed: float = 1.0,
+                max_frames: int | None = None, dpi: float = 90) -> Path:
+    """Write an animation of a run (GIF with Pillow, MP4 with ffmpeg).
+
+    Parameters
+    ----------
+    result : a :class:`sim.scenario.RunResult`.
+    path : output file, ``.gif`` or ``.mp4``.
+    fps : frames per second of the animation [1/s].
+    speed : sim seconds per animation second (2 = twice as fast).
+    max_frames : at most this many frames (see :func:`frame_indices`).
+    dpi : resolution; the figure is 12 x 5 inches.
+
+    Returns the path written. Raises ValueError for an unknown suffix, MP4 without ffmpeg,
+    or bad ``fps`` / ``speed`` / ``max_frames``.
+    """
+    path = Path(path)
+    suffix = _check_args(path, fps, speed, max_frames)
+    s = result.series
+    t = np.asarray(s["t"], dtype=float)
+    idx = frame_indices(t, fps, speed, max_frames)
+    radii = np.asarray(s["radii_m"], dtype=float)
+    model = HandModel()
+    boxes = default_boxes()
+
+    fig = Figure(figsize=(12, 5), dpi=dpi)
+    FigureCanvasAgg(fig)
+    gs = fig.add_gridspec(1, 2, width_ratios=(1.75, 1.0), left=0.05, right=0.98, bottom=0.1, top=0.9, wspace=0.2)
+    ax_all = fig.add_subplot(gs[0, 0])
+    ax_near = fig.add_subplot(gs[0, 1])
+    views = (_SceneView(ax_all, radii, boxes, trails=True), _SceneView(ax_near, radii, boxes, trails=False))
+    x_lo = min(b.centre_x_m - b.length_m / 2 for b in boxes) - 0.08
+    x_hi = max(b.centre_x_m + b.length_m / 2 for b in boxes) + 0.08
+    z_hi = max(float(np.nanmax(s["palm_z"])) + 0.12, 0.8)
+    ax_all.set_xlim(x_lo, x_hi)
+    ax_all.set_ylim(-0.05, z_hi)
+    ax_all.legend(loc="upper right", fontsize=8)
+    for ax, name in ((ax_all, "whole scene"), (ax_near, "following the palm")):
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("z [m]")
+        ax.set_title(name, fontsize=10)
+        ax.grid(True, lw=0.3, alpha=0.5)
+    product = getattr(getattr(result.config, "product", None), "name", "item")
+    fig.suptitle(f"{product}: contact force of each finger on the item, {FORCE_SCALE_M_PER_N * 100:g} cm per N",
+                 fontsize=11)
+    text = ax_all.text(0.01, 0.98, "", transform=ax_all.transAxes, va="top", ha="left", family="monospace",
+                       fontsize=9, bbox=dict(fc="white", ec="0.7", alpha=0.85), zorder=10)
+    lost = result.lost_at_s
+    spans = phase_spans(result.phases, float(t[-1]))
+    q_keys = ("q_1", "q_2", "q_3", "q_4")
+
+    if suffix == ".gif":
+        writer = animation.PillowWriter(fps=fps)
+    else:
+        even = "pad=ceil(iw/2)*2:ceil(ih/2)*2"  # yuv420p needs even frame sizes
+        writer = animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-vf", even, "-pix_fmt", "yuv420p"])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with writer.saving(fig, str(path), dpi=dpi):
+        for i in idx:
+            outline = gripper_outlines(model, (s["palm_x"][i], s["palm_z"][i]), [s[k][i] for k in q_keys])
+            for v in views:
+                v.update(s, i, outline)
+            px, pz = float(s["palm_x"][i]), float(s["palm_z"][i])
+            ax_near.set_xlim(px - _VIEW_HALF_M, px + _VIEW_HALF_M)
+            ax_near.set_ylim(pz - 2 * _VIEW_HALF_M + 0.05, pz + 0.05)
+            phase = _phase_at(spans, float(t[i]))
+            status = ""
+            if lost is not None and t[i] >= lost - 1e-12:
+                status = f"\nLOST at {lost:.3f} s"
+            text.set_text(
+                f"t = {t[i]:6.3f} s   {phase}\n"
+                f"f_n,ref = {_fmt(s['fn_ref'][i], 'N')}\n"
+                f"f_n     = {_fmt(s['fn_meas'][i], 'N')}{status}"
+            )
+            writer.grab_frame()
+    return path
