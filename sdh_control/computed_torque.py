@@ -235,6 +235,7 @@ class ComputedTorque:
         carriage_acc: np.ndarray | None = None,
         kinematics: GraspKinematics | None = None,
         object_mass_kg: float | None = None,
+        gains: CTGains | None = None,
     ) -> CTResult:
         """Finger torques for the measured joints and the estimated object state.
 
@@ -251,6 +252,8 @@ class ComputedTorque:
         object_mass_kg: an online estimate of the object's mass [kg] that replaces the
             nominal model's (see :class:`sdh_control.estimation.MassAdaptation`); the
             inertia scales with it.
+        gains: gains for this call only (e.g. a stiffer set while lifting); default the
+            controller's own.
         """
         if not (math.isfinite(fn_ref_n) and fn_ref_n >= 0):
             raise ValueError(f"fn_ref_n must be finite and non-negative, got {fn_ref_n!r}")
@@ -266,7 +269,8 @@ class ComputedTorque:
         err = x - np.asarray(x_d, dtype=float)
         err[2] = wrap_angle(err[2])
         err_dot = x_dot - np.asarray(x_dot_d, dtype=float)
-        acc_cmd = np.asarray(x_ddot_d, dtype=float) - self._kd * err_dot - self._kp * err
+        kp, kd = (self._kp, self._kd) if gains is None else (gains.kp_vec, gains.kd_vec)
+        acc_cmd = np.asarray(x_ddot_d, dtype=float) - kd * err_dot - kp * err
         qdd = np.zeros(model.nv)
         qdd[model.carriage_idx] = a_c
         qdd[model.finger_idx] = _fgc_finger_accelerations(model, kin, acc_cmd, x_dot[2], a_c)

@@ -1,0 +1,300 @@
+"""The hand-side controller as one object: what a real SDH driver would call every tick.
+
+:class:`GraspController` consumes a :class:`~sdh_control.measurement.Measurement` (joint
+encoders, the arm's palm position and the four pads) plus the palm's set-point, and returns
+finger torques. It never sees the item's true properties. Modes, chosen by the caller (the
+scenario in ``sim`` or a real pick-and-place sequencer):
+
+- :meth:`close`: joint-space closing at a limited speed, each finger stopping where its pads
+  feel contact (no item model needed);
+- :meth:`grasp` with ``mode="squeeze"``: computed torque on the object pose with the grip
+  force ramping from the contact force to the initial reference; no adaptation (the floor
+  still carries the item);
+- ``mode="load"``: the slow lift-off; extremum seeking with the probing gain ``gamma_load``
+  while the palm moves (``probing=True``), the mass estimate with ``mass_rate_load``; on
+  entering the move mode the desired pose is re-captured where the item sits;
+- ``mode="move"``: transport and hold; extremum seeking with ``gamma`` (thesis eq. 6-10).
+
+Per tick in the grasp modes: slip filters on each pad's COP -> object estimate (pads and
+joints) -> slip events (re-capture the desired pose when one ends) -> computed torque with the
+mass estimate -> extremum seeking clamped by the torque limits -> mass estimate update.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sdh_control.computed_torque import ComputedTorque, CTGains, CTResult, ObjectModel, max_grip_force
+from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator
+from sdh_control.extremum_seeking import ESCParams, ExtremumSeeking
+from sdh_control.measurement import Measurement
+from sdh_control.model import HandModel
+from sdh_control.tactile import SlipFilter, SlipFilterParams
+
+__all__ = ["ControllerConfig", "ControlOutput", "GraspController", "GRASP_MODES"]
+
+GRASP_MODES = ("squeeze", "load", "move")
+
+
+def _nonneg(value: float, name: str) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be finite and non-negative, got {value!r}")
+
+
+def _pos(value: float, name: str) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Parameters of the hand-side controller (units in brackets).
+
+    Attributes
+    ----------
+    kp, kd: computed-torque gains [1/s^2], [1/s] (thesis inventory choice 100 / 500).
+    gamma: extremum-seeking gain [N/m] in the move mode.
+    fn_init_n: initial reference gripping force [N] (2.45: the nominal item's static minimum).
+    constant_force_n: if set, no high level: the reference stays at this value [N].
+    gamma_load: extremum-seeking gain while probing in the load mode [N/m].
+    mass_rate, mass_rate_load: gains of the online mass estimate [kg/(m s)] (0: off).
+    slip_on_m_s, slip_off_m_s: filtered slip that starts / ends a slip event [m/s].
+    slip_cutoff_hz: slip low-pass cut-off [Hz] (thesis 250); rate_hz: control rate [Hz].
+    nominal: the controller's own object model (never the true item).
+    compensate_finger_squeeze: see :class:`~sdh_control.computed_torque.ComputedTorque`.
+    close_speed_rad_s: closing speed of the proximal joints [rad/s].
+    close_kp, close_kd: joint PD of the closing motion [N m/rad], [N m s/rad]
+        (``kd dt / I_distal`` must stay well below 1: 0.06 gives 0.2 at 2 kHz).
+    """
+
+    kp: float = 100.0
+    kd: float = 500.0
+    gamma: float = 70.0
+    fn_init_n: float = 2.45
+    constant_force_n: float | None = None
+    gamma_load: float = 300.0
+    mass_rate: float = 100.0
+    mass_rate_load: float = 300.0
+    slip_on_m_s: float = 0.005
+    slip_off_m_s: float = 0.001
+    slip_cutoff_hz: float = 250.0
+    rate_hz: float = 2000.0
+    nominal: ObjectModel = field(default_factory=ObjectModel)
+    compensate_finger_squeeze: bool = True
+    close_speed_rad_s: float = 0.6
+    close_kp: float = 8.0
+    close_kd: float = 0.06
+
+    def __post_init__(self) -> None:
+        CTGains(self.kp, self.kd)
+        ESCParams(self.gamma, self.fn_init_n)
+        if self.constant_force_n is not None:
+            _pos(self.constant_force_n, "constant_force_n")
+        for name in ("gamma_load", "mass_rate", "mass_rate_load", "close_kd"):
+            _nonneg(getattr(self, name), name)
+        for name in ("slip_on_m_s", "slip_off_m_s", "close_speed_rad_s", "close_kp"):
+            _pos(getattr(self, name), name)
+        if self.slip_off_m_s >= self.slip_on_m_s:
+            raise ValueError("slip_off_m_s must be below slip_on_m_s")
+        SlipFilterParams(self.slip_cutoff_hz, self.rate_hz)
+        if not isinstance(self.nominal, ObjectModel):
+            raise ValueError("nominal must be an ObjectModel")
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One tick of the controller.
+
+    Attributes
+    ----------
+    tau_nm: finger torques [N m] (4,).
+    fn_ref_n: reference gripping force [N] (NaN while closing).
+    slip_raw, slip_filtered: per finger, the sum of its pads' COP rates [m/s] (2,) each.
+    mass_kg: the current mass estimate [kg].
+    estimate: the object estimate (None while closing).
+    ct: the computed-torque result (None while closing or without contact).
+    gqm: grasp isotropy Q2 of the current grasp (NaN without one).
+    slipping: a slip event is in progress.
+    """
+
+    tau_nm: np.ndarray
+    fn_ref_n: float
+    slip_raw: tuple[float, float]
+    slip_filtered: tuple[float, float]
+    mass_kg: float
+    estimate: ObjectEstimate | None
+    ct: CTResult | None
+    gqm: float
+    slipping: bool
+
+
+class GraspController:
+    """Closing, computed torque, extremum seeking and the mass estimate, from measurements.
+
+    Parameters
+    ----------
+    model: the hand model (Pinocchio); config: the parameters.
+    """
+
+    def __init__(self, model: HandModel, config: ControllerConfig | None = None) -> None:
+        self.model = model
+        self.config = ControllerConfig() if config is None else config
+        c = self.config
+        self.ct = ComputedTorque(model, c.nominal, CTGains(c.kp, c.kd), c.compensate_finger_squeeze)
+        self.esc = ExtremumSeeking(ESCParams(c.gamma, c.fn_init_n))
+        self.mass = MassAdaptation(c.nominal.mass_kg, c.mass_rate)
+        self.estimator = ObjectEstimator(model)
+        params = SlipFilterParams(c.slip_cutoff_hz, c.rate_hz)
+        self._slip = [SlipFilter(params) for _ in range(4)]
+        self._effort = model.limits.effort_nm
+        self._fi = model.finger_idx
+        self._q_ref: np.ndarray | None = None
+        self._stopped = [False, False]
+        self.x_offset: np.ndarray | None = None  # desired object pose relative to the palm
+        self._fn_start = 0.0
+        self._mode_start_s = 0.0
+        self._mode: str | None = None
+        self.slipping = False
+        self.reanchors = 0
+        self.fn_ref_n = math.nan
+
+    # ------------------------------------------------------------------ slip
+    def _slips(self, meas: Measurement) -> tuple[tuple[float, float], tuple[float, float]]:
+        raw = [0.0] * 4
+        filt = [0.0] * 4
+        for i, pad in enumerate(meas.pads):
+            raw[i], filt[i] = self._slip[i].update(pad.cop_m[0], pad.in_contact)
+        return (raw[0] + raw[1], raw[2] + raw[3]), (filt[0] + filt[1], filt[2] + filt[3])
+
+    # ------------------------------------------------------------------ close
+    def close(self, meas: Measurement) -> tuple[ControlOutput, bool]:
+        """Close both fingers (proximal at ``close_speed_rad_s``, distal keeping the pad
+        orientation); a finger stops where its pads feel contact. Returns the output and
+        whether both fingers touch."""
+        c = self.config
+        q, v = meas.q, meas.v
+        qf = q[self._fi]
+        if self._q_ref is None:
+            self._q_ref = qf.copy()
+        for f in (1, 2):
+            j = 2 * (f - 1)
+            if not self._stopped[f - 1] and meas.finger_in_contact(f):
+                self._stopped[f - 1] = True
+                self._q_ref[j : j + 2] = qf[j : j + 2]
+            if not self._stopped[f - 1]:
+                self._q_ref[j] = min(self._q_ref[j] + c.close_speed_rad_s * c.dt_s, 1.2)
+                self._q_ref[j + 1] = self._q_ref[1 + j] - c.close_speed_rad_s * c.dt_s
+        tau = self.model.gravity(q)[self._fi] + c.close_kp * (self._q_ref - qf) - c.close_kd * v[self._fi]
+        tau = np.clip(tau, -self._effort, self._effort)
+        raw, filt = self._slips(meas)
+        out = ControlOutput(tau, math.nan, raw, filt, self.mass.mass_kg, None, None, math.nan, False)
+        return out, all(self._stopped)
+
+    def hold_open(self, meas: Measurement) -> ControlOutput:
+        """Keep the fingers where they are (gravity compensated PD), e.g. before closing."""
+        q, v = meas.q, meas.v
+        if self._q_ref is None:
+            self._q_ref = q[self._fi].copy()
+        c = self.config
+        tau = self.model.gravity(q)[self._fi] + c.close_kp * (self._q_ref - q[self._fi]) - c.close_kd * v[self._fi]
+        raw, filt = self._slips(meas)
+        return ControlOutput(np.clip(tau, -self._effort, self._effort), math.nan, raw, filt, self.mass.mass_kg, None, None, math.nan, False)
+
+    # ------------------------------------------------------------------ grasp
+    def start_grasp(self, meas: Measurement) -> bool:
+        """Capture the grasp: the object pose relative to the palm becomes the desired one,
+        and the grip force ramps from what the pads feel now. False without a valid grasp."""
+        est = self.estimator.estimate(meas)
+        if not est.valid:
+            return False
+        self.x_offset = est.pose - np.array([meas.q[0], meas.q[1], 0.0])
+        self._fn_start = meas.grip_force_n
+        self._mode = None
+        return True
+
+    def grasp(
+        self,
+        meas: Measurement,
+        palm_setpoint: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
+        mode: str,
+        *,
+        ramp: float = 1.0,
+        probing: bool = False,
+        true_pose: np.ndarray | None = None,
+    ) -> ControlOutput:
+        """One tick of the grasp controller.
+
+        Parameters
+        ----------
+        meas: the measurement.
+        palm_setpoint: the palm's (position, velocity, acceleration) (x, z) [m, m/s, m/s^2].
+        mode: ``"squeeze"``, ``"load"`` or ``"move"`` (see the module docstring).
+        ramp: squeeze progress in [0, 1]: the reference is ``fn_start + ramp (fn_target -
+            fn_start)``.
+        probing: in the load mode, adapt with ``gamma_load`` (while the palm lifts).
+        true_pose: ground-truth object centre (x, z) to use instead of the estimate
+            (comparison runs only; the angle stays the estimated grasp-frame angle).
+        """
+        if mode not in GRASP_MODES:
+            raise ValueError(f"mode must be one of {GRASP_MODES}, got {mode!r}")
+        if self.x_offset is None:
+            raise RuntimeError("call start_grasp() before grasp()")
+        c = self.config
+        dt = c.dt_s
+        raw, filt = self._slips(meas)
+        q, v = meas.q, meas.v
+        est = self.estimator.estimate(meas)
+        if not est.valid:
+            tau = self.model.gravity(q)[self._fi]
+            return ControlOutput(tau, self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
+        if mode == "load" and self._mode != "load":
+            # the item is about to leave the floor: hold it where it sits now
+            self.x_offset = est.pose - np.array([q[0], q[1], 0.0])
+        if self._mode == "load" and mode == "move":
+            self.x_offset = est.pose - np.array([q[0], q[1], 0.0])
+        self._mode = mode
+        fn_target = c.constant_force_n if c.constant_force_n is not None else self.esc.fn_ref_n
+        if mode == "squeeze":
+            r = min(max(ramp, 0.0), 1.0)
+            fn_ref = self._fn_start + r * (fn_target - self._fn_start)
+        else:
+            fn_ref = fn_target
+        pos_d, vel_d, acc_d = palm_setpoint
+        slip_now = max(abs(filt[0]), abs(filt[1]))
+        if mode != "squeeze":
+            if slip_now > c.slip_on_m_s:
+                self.slipping = True
+            elif self.slipping and slip_now < c.slip_off_m_s:
+                # a slip event ends: the item sits elsewhere on the pads; hold it there
+                self.slipping = False
+                self.reanchors += 1
+                self.x_offset = est.pose - np.array([q[0], q[1], 0.0])
+        off = self.x_offset
+        x_d = np.array([pos_d[0] + off[0], pos_d[1] + off[1], off[2]])
+        xdot_d = np.array([vel_d[0], vel_d[1], 0.0])
+        xddot_d = np.array([acc_d[0], acc_d[1], 0.0])
+        pose = est.pose if true_pose is None else np.array([true_pose[0], true_pose[1], est.pose[2]])
+        res = self.ct.compute(
+            q, v, est.contacts, pose, est.twist, x_d, xdot_d, xddot_d, fn_ref,
+            carriage_acc=np.array(acc_d), kinematics=est.kinematics, object_mass_kg=self.mass.mass_kg,
+        )
+        if mode != "squeeze":
+            if c.constant_force_n is None:
+                gamma = c.gamma_load if (mode == "load" and probing) else None
+                self.esc.update(filt[0], filt[1], dt, max_grip_force(res, fn_ref, self._effort), gamma=gamma)
+            if not self.slipping:
+                # the pose error tells the weight only while the item sits still on the pads
+                self.mass.rate = c.mass_rate_load if mode == "load" else c.mass_rate
+                self.mass.update(res.error[1], dt)
+        self.fn_ref_n = fn_ref
+        return ControlOutput(
+            res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res,
+            est.kinematics.quality().q2, self.slipping,
+        )
