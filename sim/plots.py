@@ -185,9 +185,10 @@ def _summary(result, bounds: ForceBounds | None, spans) -> str:
         gf = getattr(product, "gripper_friction", None)
         mu = f", mu {gf.mu_static:g}/{gf.mu_kinetic:g}" if gf is not None else ""
         lines.append(f"item      {getattr(product, 'name', '?')} ({type(product).__name__}), {mass:.3f} kg{mu}")
-    const = getattr(cfg, "constant_force_n", None)
-    high = f"constant f_n,ref {const:g} N" if const is not None else f"ESC gamma {getattr(cfg, 'gamma', math.nan):g} N/m"
-    lines.append(f"control   Kp {getattr(cfg, 'kp', math.nan):g}, Kd {getattr(cfg, 'kd', math.nan):g}, {high}")
+    ctl = getattr(cfg, "controller", cfg)
+    const = getattr(ctl, "constant_force_n", None)
+    high = f"constant f_n,ref {const:g} N" if const is not None else f"ESC gamma {getattr(ctl, 'gamma', math.nan):g} N/m"
+    lines.append(f"control   Kp {getattr(ctl, 'kp', math.nan):g}, Kd {getattr(ctl, 'kd', math.nan):g}, {high}")
     lines.append(f"outcome   {outcome_text(result)}")
     lines.append("phases    " + ", ".join(f"{n} {t0:.2f}" for n, t0, _ in spans) + " s")
     if bounds is not None:

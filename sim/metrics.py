@@ -1,0 +1,121 @@
+"""Metrics of a pick-and-place run (issue 4, item 4): a flat, JSON-ready summary.
+
+Force bounds are those of the *true* item with the run's friction (thesis 4-1-2); they are for
+evaluation only, the controller never sees them. ``t%(GQM% > 95%)`` of a single run is taken
+against that run's own peak GQM (a sweep normalises by its overall peak instead, eq. 6-4).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from sdh_control.grasp import ForceBounds, force_bounds
+from sim.scenario import PHASES, RunResult
+
+__all__ = ["run_metrics", "item_bounds", "GRASPED_PHASES"]
+
+#: phases in which the item is held by the computed-torque controller
+GRASPED_PHASES = ("squeeze", "load", "excite", "transport", "hold")
+
+
+def item_bounds(result: RunResult) -> ForceBounds:
+    """f_n,min,stat, f_n,min,kin and f_n,max of the true item with the run's friction."""
+    fr = result.config.friction
+    return force_bounds(result.config.product.evaluation_mass_kg, fr.mu_static, fr.mu_kinetic)
+
+
+def _finite_max(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(x.max()) if x.size else math.nan
+
+
+def _finite_min(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(x.min()) if x.size else math.nan
+
+
+def _finite_mean(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(x.mean()) if x.size else math.nan
+
+
+def _clean(value: Any) -> Any:
+    """NaN and inf become None so the JSON is standard."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
+
+
+def run_metrics(result: RunResult) -> dict[str, Any]:
+    """The run's scalar metrics as a JSON-ready dict (NaN -> None)."""
+    s = result.series
+    cfg = result.config
+    ctl = cfg.controller
+    phase = s["phase"]
+    grasped = np.isin(phase, [PHASES.index(p) for p in GRASPED_PHASES])
+    fn_ref = s["fn_ref"][grasped]
+    fn_meas = s["fn_meas"][grasped]
+    gqm = s["gqm"][grasped]
+    gqm_peak = _finite_max(gqm)
+    if math.isfinite(gqm_peak) and gqm_peak > 0:
+        finite = gqm[np.isfinite(gqm)]
+        t_above = float(100.0 * np.mean(finite / gqm_peak * 100.0 > 95.0))
+    else:
+        t_above = math.nan
+    bounds = item_bounds(result)
+    fn_ref_peak = _finite_max(fn_ref)
+    finite_ref = fn_ref[np.isfinite(fn_ref)]
+    slip_f = np.concatenate([np.abs(s["slip_f_1"][grasped]), np.abs(s["slip_f_2"][grasped])])
+    slip_r = np.concatenate([np.abs(s["slip_raw_1"][grasped]), np.abs(s["slip_raw_2"][grasped])])
+    fr = cfg.friction
+    out: dict[str, Any] = {
+        "product": cfg.product.product_id,
+        "held": bool(result.held),
+        "lost_at_s": result.lost_at_s,
+        "lost_reason": result.lost_reason,
+        "diverged": bool(result.diverged),
+        "diverged_reason": result.diverged_reason,
+        "sim_time_s": float(result.sim_time_s),
+        "wall_time_s": float(result.wall_time_s),
+        "real_time_factor": float(result.sim_time_s / result.wall_time_s) if result.wall_time_s > 0 else None,
+        "steps": int(result.steps),
+        "dt_s": float(cfg.dt_s),
+        "fn_ref_initial_n": float(ctl.constant_force_n if ctl.constant_force_n is not None else ctl.fn_init_n),
+        "fn_ref_final_n": float(finite_ref[-1]) if finite_ref.size else None,
+        "fn_ref_peak_n": fn_ref_peak,
+        "fn_measured_peak_n": _finite_max(fn_meas),
+        "fn_measured_mean_n": _finite_mean(fn_meas),
+        "fn_min_static_n": bounds.fn_min_static_n,
+        "fn_min_kinetic_n": bounds.fn_min_kinetic_n,
+        "fn_max_n": bounds.fn_max_n,
+        "excess_ratio": fn_ref_peak / bounds.fn_min_kinetic_n if math.isfinite(fn_ref_peak) else None,
+        "gqm_mean": _finite_mean(gqm),
+        "gqm_min": _finite_min(gqm),
+        "gqm_peak": gqm_peak,
+        "t_percent_gqm_above_95": t_above,
+        "slip_peak_m_s": _finite_max(slip_f),
+        "slip_raw_peak_m_s": _finite_max(slip_r),
+        "penetration_peak_m": _finite_max(s["pen_max"]),
+        "mass_estimate_final_kg": float(s["mass_est"][grasped][-1]) if grasped.any() else None,
+        "reanchors": int(result.reanchors),
+        "phases": dict(result.phases),
+        "friction": {"mu_static": fr.mu_static, "mu_kinetic": fr.mu_kinetic},
+        "controller": {
+            k: (dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v)
+            for k, v in dataclasses.asdict(ctl).items()
+        },
+        "scenario": {
+            "load_phase": cfg.load_phase,
+            "excite": cfg.excite,
+            "ground_truth_estimate": cfg.ground_truth_estimate,
+        },
+    }
+    return _clean(out)

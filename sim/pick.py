@@ -1,0 +1,211 @@
+"""``python -m sim.pick``: one pick and place of an item, with numbers, plots and a video.
+
+Exit status: 0 when the simulation ran (held or lost is in the output), 2 for bad input
+(one line on stderr naming the problem), 3 when the simulation diverged.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from sdh_control.grasp_controller import ControllerConfig
+from sim.metrics import item_bounds, run_metrics
+from sim.products import Product, get_product, load_inventory, load_product_file
+from sim.scenario import RunResult, ScenarioConfig, run_scenario
+
+__all__ = ["main", "run", "summary_text", "build_parser", "THESIS_SETTINGS"]
+
+#: the thesis' own choice (chapter 6): gamma 50, Kp 100, Kd 500, no load phase, no mass estimate
+THESIS_SETTINGS = dict(gamma=50.0, kp=100.0, kd=500.0, mass_rate=0.0, mass_rate_load=0.0)
+
+
+class InputError(ValueError):
+    """Bad command-line input (exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        raise InputError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m sim.pick", description="Pick and place one item with the simulated SDH.")
+    p.add_argument("--product", default="nominal_ball", help="product id (default nominal_ball)")
+    p.add_argument("--product-file", type=Path, help="TOML file with your own products")
+    p.add_argument("--list-products", action="store_true", help="list the products and exit")
+    p.add_argument("--gamma", type=float, help="extremum-seeking gain [N/m] (default 70)")
+    p.add_argument("--kp", type=float, help="computed-torque Kp [1/s^2] (default 100)")
+    p.add_argument("--kd", type=float, help="computed-torque Kd [1/s] (default 500)")
+    p.add_argument("--fn-init", type=float, help="initial reference gripping force [N] (default 2.45)")
+    p.add_argument("--constant-force", type=float, metavar="N", help="no high level: hold this reference [N]")
+    p.add_argument("--excite", action="store_true", help="shake before transport (thesis 6-4)")
+    p.add_argument("--no-load-phase", action="store_true", help="no slow lift-off before transport")
+    p.add_argument("--thesis", action="store_true",
+                   help="the thesis' settings: gamma 50, Kp 100, Kd 500, no load phase, no mass estimate")
+    p.add_argument("--mu-static", type=float, help="gripper-item static friction (default the product's)")
+    p.add_argument("--mu-kinetic", type=float, help="gripper-item kinetic friction (default the product's)")
+    p.add_argument("--dt", type=float, default=0.0005, help="time step [s], 0.0001..0.005 (default 0.0005)")
+    p.add_argument("--ground-truth", action="store_true", help="feed the true item position to the controller (comparison only)")
+    p.add_argument("--json", metavar="PATH|-", help="write the metrics as JSON ('-' for stdout)")
+    p.add_argument("--plot", type=Path, metavar="PATH", help="write a PNG of the run")
+    p.add_argument("--animate", type=Path, metavar="PATH", help="write a GIF (or MP4 with ffmpeg) of the run")
+    p.add_argument("--fps", type=float, default=25.0, help="animation frames per second (default 25)")
+    p.add_argument("--quiet", action="store_true", help="no progress and no summary")
+    return p
+
+
+def _product(product_id: str, product_file: Path | None) -> Product:
+    inventory = load_inventory()
+    if product_file is not None:
+        user = load_product_file(product_file)
+        if product_id == "nominal_ball" and len(user) == 1:
+            return next(iter(user.values()))
+        inventory.update(user)
+    return get_product(product_id, inventory)
+
+
+def run(
+    *,
+    product: str = "nominal_ball",
+    product_file: Path | None = None,
+    gamma: float | None = None,
+    kp: float | None = None,
+    kd: float | None = None,
+    fn_init: float | None = None,
+    constant_force: float | None = None,
+    excite: bool = False,
+    load_phase: bool = True,
+    thesis: bool = False,
+    mu_static: float | None = None,
+    mu_kinetic: float | None = None,
+    dt: float = 0.0005,
+    ground_truth: bool = False,
+    progress=None,
+) -> RunResult:
+    """Build the configuration from the options and run the scenario."""
+    item = _product(product, product_file)
+    ctl: dict[str, Any] = dict(THESIS_SETTINGS) if thesis else {}
+    for name, value in (("gamma", gamma), ("kp", kp), ("kd", kd), ("fn_init_n", fn_init),
+                        ("constant_force_n", constant_force)):
+        if value is not None:
+            ctl[name] = value
+    controller = ControllerConfig(**ctl)
+    config = ScenarioConfig(
+        product=item,
+        controller=controller,
+        dt_s=dt,
+        load_phase=load_phase and not thesis,
+        excite=excite,
+        mu_static=mu_static,
+        mu_kinetic=mu_kinetic,
+        ground_truth_estimate=ground_truth,
+    )
+    return run_scenario(config, progress=progress)
+
+
+def summary_text(metrics: dict[str, Any]) -> str:
+    """A few readable lines about a run."""
+    def f(key: str, fmt: str = "{:.2f}") -> str:
+        v = metrics.get(key)
+        return "n/a" if v is None else fmt.format(v)
+
+    if metrics["diverged"]:
+        outcome = f"DIVERGED: {metrics['diverged_reason']}"
+    elif metrics["held"]:
+        outcome = "HELD to the place location"
+    else:
+        outcome = f"LOST at {f('lost_at_s', '{:.3f}')} s ({metrics['lost_reason']})"
+    ctl = metrics["controller"]
+    lines = [
+        f"product        {metrics['product']}",
+        f"outcome        {outcome}",
+        f"controller     Kp {ctl['kp']:g}, Kd {ctl['kd']:g}, "
+        + (f"constant f_n,ref {ctl['constant_force_n']:g} N" if ctl["constant_force_n"] is not None
+           else f"ESC gamma {ctl['gamma']:g} N/m from {ctl['fn_init_n']:g} N"),
+        f"f_n,ref        initial {f('fn_ref_initial_n')} N, final {f('fn_ref_final_n')} N, peak {f('fn_ref_peak_n')} N "
+        f"(excess ratio {f('excess_ratio')} of f_n,min,kin)",
+        f"f_n measured   peak {f('fn_measured_peak_n')} N, mean {f('fn_measured_mean_n')} N",
+        f"item bounds    f_n,min,stat {f('fn_min_static_n')} N, f_n,min,kin {f('fn_min_kinetic_n')} N, "
+        f"f_n,max {f('fn_max_n')} N",
+        f"grasp quality  GQM mean {f('gqm_mean', '{:.4f}')}, min {f('gqm_min', '{:.4f}')}, "
+        f"t%(GQM% > 95%) {f('t_percent_gqm_above_95', '{:.1f}')} %",
+        f"slip           peak filtered {f('slip_peak_m_s', '{:.4f}')} m/s, raw {f('slip_raw_peak_m_s', '{:.4f}')} m/s; "
+        f"peak penetration {f('penetration_peak_m', '{:.2e}')} m",
+        f"time           sim {f('sim_time_s')} s, wall {f('wall_time_s')} s, real-time factor {f('real_time_factor')}",
+    ]
+    return "\n".join(lines)
+
+
+def _check_finite(args: argparse.Namespace) -> None:
+    for name in ("gamma", "kp", "kd", "fn_init", "constant_force", "mu_static", "mu_kinetic", "dt", "fps"):
+        v = getattr(args, name)
+        if v is not None and not math.isfinite(v):
+            raise InputError(f"--{name.replace('_', '-')} must be a finite number, got {v}")
+    if args.fps <= 0:
+        raise InputError(f"--fps must be positive, got {args.fps}")
+    for name in ("plot",):
+        path = getattr(args, name)
+        if path is not None and path.suffix.lower() != ".png":
+            raise InputError(f"--plot must end in .png, got {path}")
+    if args.animate is not None and args.animate.suffix.lower() not in (".gif", ".mp4"):
+        raise InputError(f"--animate must end in .gif or .mp4, got {args.animate}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        _check_finite(args)
+        if args.list_products:
+            inventory = load_inventory()
+            if args.product_file is not None:
+                inventory.update(load_product_file(args.product_file))
+            for pid, prod in inventory.items():
+                print(f"{pid:22s} {prod.kind:9s} {prod.mass_kg:.3f} kg  {prod.name}")
+            return 0
+        progress = None
+        if not args.quiet:
+            def progress(t: float) -> None:
+                print(f"\rsimulated {t:5.2f} s", end="", file=sys.stderr, flush=True)
+        result = run(
+            product=args.product, product_file=args.product_file, gamma=args.gamma, kp=args.kp,
+            kd=args.kd, fn_init=args.fn_init, constant_force=args.constant_force, excite=args.excite,
+            load_phase=not args.no_load_phase, thesis=args.thesis, mu_static=args.mu_static,
+            mu_kinetic=args.mu_kinetic, dt=args.dt, ground_truth=args.ground_truth, progress=progress,
+        )
+        if not args.quiet:
+            print("", file=sys.stderr)
+    except (InputError, ValueError, FileNotFoundError, OSError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"error: {msg}", file=sys.stderr)
+        return 2
+    metrics = run_metrics(result)
+    if args.json is not None:
+        text = json.dumps(metrics, indent=2, sort_keys=True)
+        if args.json == "-":
+            print(text)
+        else:
+            Path(args.json).write_text(text + "\n")
+    if args.plot is not None:
+        from sim.plots import plot_run
+
+        plot_run(result, item_bounds(result), args.plot)
+    if args.animate is not None:
+        from sim.animate import animate_run
+
+        try:
+            animate_run(result, args.animate, fps=args.fps)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    if not args.quiet and args.json != "-":
+        print(summary_text(metrics))
+    return 3 if result.diverged else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
