@@ -96,10 +96,9 @@ class ObjectEstimator:
             return ObjectEstimate(False, _NAN3.copy(), _NAN3.copy(), math.nan, contacts, None)
         model = self.model
         model.update(meas.q, meas.v)
-        pts = np.array([model.pad_point_world(c) for c in contacts])
-        nrm = np.array([model.pad_normal_world(c.pad) for c in contacts])
-        centre, radius = sphere_centre(pts, nrm)
-        kin = grasp_kinematics(model, (contacts[0], contacts[1]), centre)
+        kin = grasp_kinematics(model, (contacts[0], contacts[1]))
+        centre, radius = sphere_centre(kin.points, kin.normals)
+        kin = kin.with_object_position(centre)
         d = kin.points[1] - kin.points[0]
         phi = math.atan2(d[2], d[0])
         v_contacts = kin.J @ meas.v[model.finger_idx] + kin.J_carriage @ meas.v[model.carriage_idx]

@@ -38,6 +38,7 @@ __all__ = [
     "hand_object_jacobian",
     "GraspQuality",
     "grasp_quality",
+    "isotropy_3",
     "gqm_percent",
     "time_above",
     "gqm_percent_comb",
@@ -319,6 +320,30 @@ def grasp_quality(H_planar: ArrayLike) -> GraspQuality:
     return GraspQuality(
         q1=s_min, q2=q2, q3=float(np.prod(s)), singular_values=tuple(float(v) for v in s)
     )
+
+
+def isotropy_3(H: NDArray[np.float64]) -> float:
+    """Q2 = sigma_min / sigma_max of a 3 x n matrix, from the eigenvalues of the symmetric
+    3 x 3 ``H H^T`` in closed form (Smith's trigonometric method); a fast path for the control
+    loop, equal to :func:`grasp_quality`'s ``q2`` (tested). No input checks."""
+    a = H @ H.T
+    a00, a01, a02, a11, a12, a22 = a[0, 0], a[0, 1], a[0, 2], a[1, 1], a[1, 2], a[2, 2]
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    q = (a00 + a11 + a22) / 3.0
+    if p1 <= 1e-30 * (q * q + 1e-300):
+        ev = sorted((a00, a11, a22))
+    else:
+        p2 = (a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2 + 2.0 * p1
+        p = math.sqrt(p2 / 6.0)
+        b00, b11, b22 = (a00 - q) / p, (a11 - q) / p, (a22 - q) / p
+        b01, b02, b12 = a01 / p, a02 / p, a12 / p
+        r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02))
+        phi = math.acos(max(-1.0, min(1.0, r))) / 3.0
+        e1 = q + 2.0 * p * math.cos(phi)
+        e3 = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+        ev = (e3, 3.0 * q - e1 - e3, e1)
+    lo, hi = max(ev[0], 0.0), ev[2]
+    return math.sqrt(lo / hi) if hi > 0.0 else 0.0
 
 
 def gqm_percent(gqm_series_or_means: ArrayLike, gqm_max: float) -> NDArray[np.float64] | float:

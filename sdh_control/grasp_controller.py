@@ -296,5 +296,5 @@ class GraspController:
         self.fn_ref_n = fn_ref
         return ControlOutput(
             res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res,
-            est.kinematics.quality().q2, self.slipping,
+            est.kinematics.gqm(), self.slipping,
         )

@@ -19,7 +19,7 @@ from functools import cached_property
 
 import numpy as np
 
-from sdh_control.grasp import GraspQuality, grasp_quality
+from sdh_control.grasp import GraspQuality, grasp_quality, isotropy_3
 from sdh_control.model import HandModel, PadPoint
 
 __all__ = ["GraspKinematics", "grasp_kinematics", "perp"]
@@ -70,10 +70,22 @@ class GraspKinematics:
         """Q1, Q2 (the GQM), Q3 of the grasp (thesis 4-1-1)."""
         return grasp_quality(self.H)
 
+    def gqm(self) -> float:
+        """The GQM (Q2) alone, by the closed-form fast path (same value as ``quality().q2``)."""
+        return isotropy_3(self.H)
+
     @property
     def normals(self) -> np.ndarray:
         """Inward contact normals in the world (2, 3)."""
         return self.rotations[:, :, 0]
+
+    def with_object_position(self, object_position: np.ndarray) -> "GraspKinematics":
+        """The same contacts seen from another object frame origin [m] (only G changes)."""
+        pos = np.asarray(object_position, dtype=float)
+        return GraspKinematics(
+            contacts=self.contacts, object_position=pos, points=self.points, rotations=self.rotations,
+            G=_planar_g(self.points - pos, self.rotations), J=self.J, J_carriage=self.J_carriage,
+        )
 
     def grip_width(self) -> float:
         """Distance between the two contact points [m]."""

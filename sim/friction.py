@@ -70,17 +70,26 @@ class FrictionSwitch:
         for name, link in world.phalanx_links.items():
             world.set_link_friction(world.gripper.body_id, link, self.model.mu_static / self.item_lateral)
 
-    def _point_velocity(self, body: int, link: int, point: np.ndarray) -> np.ndarray:
-        s = pb.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=self.world.cid)
-        return np.asarray(s[6]) + cross3(s[7], (point - np.asarray(s[0])).tolist())
+    @staticmethod
+    def _point_velocity(state: tuple, point: np.ndarray) -> np.ndarray:
+        """Velocity of a material point from a link state (COM velocity and angular rate)."""
+        return np.asarray(state[6]) + cross3(state[7], (point - np.asarray(state[0])).tolist())
 
     def update(self, contacts: list[TrueContact]) -> None:
         """Re-evaluate every phalanx from this step's contacts; switch where needed."""
         world = self.world
         speeds = {name: 0.0 for name in self.kinetic}
+        if contacts:
+            links = list(world.phalanx_links.values())
+            finger_states = dict(zip(world.phalanx_links, pb.getLinkStates(
+                world.gripper.body_id, links, computeLinkVelocity=1, physicsClientId=world.cid)))
+            item_states: dict[tuple[int, int], tuple] = {}
         for c in contacts:
-            v_finger = self._point_velocity(world.gripper.body_id, world.phalanx_links[c.phalanx], c.point)
-            v_item = self._point_velocity(c.body_id, c.link, c.point)
+            key = (c.body_id, c.link)
+            if key not in item_states:
+                item_states[key] = pb.getLinkState(c.body_id, c.link, computeLinkVelocity=1, physicsClientId=world.cid)
+            v_finger = self._point_velocity(finger_states[c.phalanx], c.point)
+            v_item = self._point_velocity(item_states[key], c.point)
             rel = v_finger - v_item
             rel -= (rel @ c.normal) * c.normal
             speeds[c.phalanx] = max(speeds[c.phalanx], float(np.linalg.norm(rel)))

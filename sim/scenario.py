@@ -140,6 +140,7 @@ class RunResult:
     wall_time_s: float
     steps: int
     reanchors: int = 0
+    stage_times_s: dict[str, float] = field(default_factory=dict)
 
 
 class _Recorder:
@@ -184,10 +185,14 @@ def _grasp_pose(radius: float) -> tuple[float, float]:
     return theta, min(d_contact, _DIST_PAD_START + 0.040)
 
 
-def run_scenario(config: ScenarioConfig, *, world_config: WorldConfig | None = None, progress=None) -> RunResult:
+def run_scenario(
+    config: ScenarioConfig, *, world_config: WorldConfig | None = None, progress=None, time_stages: bool = False,
+) -> RunResult:
     """Run one pick and place; never raises for a lost item or a diverging simulation.
 
     ``progress``, if given, is called with the simulated time every 1000 steps.
+    ``time_stages`` accumulates the wall time of each stage of the loop (sense, friction,
+    control, actuate, physics step, monitor, record) into ``RunResult.stage_times_s``.
     """
     wall0 = time.perf_counter()
     product = config.product
@@ -201,12 +206,15 @@ def run_scenario(config: ScenarioConfig, *, world_config: WorldConfig | None = N
     world = World(wc, carriage_start=(0.0, palm_z), finger_start=finger_open)
     try:
         item = build_product(world, product, (0.0, rest_centre_height(product)))
-        return _run(config, world, item, (0.0, palm_z), wall0, progress)
+        return _run(config, world, item, (0.0, palm_z), wall0, progress, time_stages)
     finally:
         world.close()
 
 
-def _run(config: ScenarioConfig, world: World, item: Item, palm_start: tuple[float, float], wall0: float, progress) -> RunResult:
+def _run(
+    config: ScenarioConfig, world: World, item: Item, palm_start: tuple[float, float], wall0: float, progress,
+    time_stages: bool,
+) -> RunResult:
     dt = config.dt_s
     radius = config.product.grip_radius_m
     model = HandModel()
@@ -226,10 +234,17 @@ def _run(config: ScenarioConfig, world: World, item: Item, palm_start: tuple[flo
     rec = _Recorder(n_est, len(radii))
     tip_drop = _B + _C + _L2
     step = 0
+    clock = time.perf_counter if time_stages else (lambda: 0.0)
+    stages = dict.fromkeys(("sense", "friction", "control", "actuate", "step", "monitor", "record"), 0.0)
     while True:
         t = world.time_s
+        c0 = clock()
         meas, contacts = sensors.measure()
+        c1 = clock()
         friction.update(contacts)
+        c2 = clock()
+        stages["sense"] += c1 - c0
+        stages["friction"] += c2 - c1
         q = meas.q
         # --- phase sequencing
         if phase == "settle" and t >= config.settle_s:
@@ -269,8 +284,12 @@ def _run(config: ScenarioConfig, world: World, item: Item, palm_start: tuple[flo
                 probing=t < lift_end, true_pose=true_pose,
             )
         tau = out.tau_nm
+        c3 = clock()
         world.set_finger_torques(tau)
         item.apply_internal_forces(world)
+        c4 = clock()
+        stages["control"] += c3 - c2
+        stages["actuate"] += c4 - c3
         # --- monitoring
         centre = item.grip_centre(world)
         pen = max((c.penetration_m for c in contacts), default=0.0)
@@ -293,6 +312,8 @@ def _run(config: ScenarioConfig, world: World, item: Item, palm_start: tuple[flo
             if centre[2] < q[1] - tip_drop:
                 lost_at, lost_reason = t, "item dropped below the fingertips"
                 break
+        c5 = clock()
+        stages["monitor"] += c5 - c4
         if step % config.record_every == 0:
             cf = _finger_contact_summary(contacts)
             est = out.estimate
@@ -311,7 +332,11 @@ def _run(config: ScenarioConfig, world: World, item: Item, palm_start: tuple[flo
                 c1_x=cf[0][0], c1_z=cf[0][1], c1_fx=cf[0][2], c1_fz=cf[0][3],
                 c2_x=cf[1][0], c2_z=cf[1][1], c2_fx=cf[1][2], c2_fz=cf[1][3],
             )
+        c6 = clock()
         world.step()
+        c7 = clock()
+        stages["record"] += c6 - c5
+        stages["step"] += c7 - c6
         step += 1
         if progress is not None and step % 1000 == 0:
             progress(world.time_s)
@@ -323,6 +348,7 @@ def _run(config: ScenarioConfig, world: World, item: Item, palm_start: tuple[flo
         config=config, held=held, lost_at_s=lost_at, lost_reason=lost_reason, diverged=diverged,
         diverged_reason=diverged_reason, phases=phases, series=series, sim_time_s=world.time_s,
         wall_time_s=time.perf_counter() - wall0, steps=step, reanchors=ctl.reanchors,
+        stage_times_s=stages if time_stages else {},
     )
 
 

@@ -78,10 +78,19 @@ class PadSensors:
         self._phalanx_pad = {pad.replace("_pad", "_link"): pad for pad in PAD_FRAMES}
         self._pressure = {pad: np.zeros(PAD_GEOMETRY[pad].shape) for pad in PAD_FRAMES}
         self._scratch = {pad: np.zeros(PAD_GEOMETRY[pad].shape) for pad in PAD_FRAMES}
+        self._pad_links = [self._pad_link[pad] for pad in PAD_FRAMES]
+        self._empty = read_pad(DISTAL_PAD, np.zeros(DISTAL_PAD.shape))
 
     def pad_frames(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """World position and rotation of each pad frame, from pybullet."""
-        return {pad: self.world.link_pose(link) for pad, link in self._pad_link.items()}
+        """World position and rotation of each pad frame, from pybullet (one batched query)."""
+        world = self.world
+        states = pb.getLinkStates(
+            world.gripper.body_id, self._pad_links, computeForwardKinematics=1, physicsClientId=world.cid
+        )
+        return {
+            pad: (np.asarray(st[4]), np.asarray(pb.getMatrixFromQuaternion(st[5])).reshape(3, 3))
+            for pad, st in zip(PAD_FRAMES, states)
+        }
 
     def true_contacts(self, frames: dict[str, tuple[np.ndarray, np.ndarray]] | None = None) -> list[TrueContact]:
         """Every gripper contact with positive normal force, with pad coordinates."""
@@ -120,12 +129,14 @@ class PadSensors:
         """Synthesised taxel pressures of each pad, reduced to readings (PAD_FRAMES order)."""
         readings = []
         for pad in PAD_FRAMES:
+            mine = [c for c in contacts if c.pad == pad]
+            if not mine and self.noise is None:
+                readings.append(self._empty)  # nothing touches this pad: a zero frame
+                continue
             geom = PAD_GEOMETRY[pad]
             p = self._pressure[pad]
             p.fill(0.0)
-            for c in contacts:
-                if c.pad != pad:
-                    continue
+            for c in mine:
                 radius = c.radius_m if c.radius_m > 0 else geom.pitch_m
                 synthesise_patch(
                     geom, c.u_m, c.v_m, c.normal_force_n, max(c.penetration_m, 1e-9), radius,

@@ -458,3 +458,23 @@ def test_force_bounds_dataclass_validation():
         ForceBounds(fn_min_static_n=1.0, fn_min_kinetic_n=2.0, fn_max_n=1.0)
     with pytest.raises(ValueError, match="fn_min_static_n"):
         ForceBounds(fn_min_static_n=float("nan"), fn_min_kinetic_n=2.0, fn_max_n=3.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=12, max_size=12), st.floats(1e-3, 1e3))
+def test_isotropy_fast_path_equals_svd(values, scale) -> None:
+    """The closed-form Q2 of the control loop equals the SVD-based one (1e-7 absolute)."""
+    from sdh_control.grasp import isotropy_3
+
+    H = np.array(values).reshape(3, 4) * scale
+    if np.linalg.norm(H) < 1e-9:
+        return
+    assert isotropy_3(H) == pytest.approx(grasp_quality(H).q2, abs=1e-7)
+
+
+def test_isotropy_fast_path_reference_pose() -> None:
+    from sdh_control.grasp import isotropy_3
+
+    H = np.diag([0.4631, 0.0354, 0.0336]) @ np.eye(3, 4)
+    assert isotropy_3(H) == pytest.approx(0.0336 / 0.4631, rel=1e-12)
+    assert isotropy_3(np.zeros((3, 4))) == 0.0
