@@ -35,8 +35,10 @@ A, B = 0.02858, 0.098  # proximal joints at (-+A, -B) in the palm frame [m]
 @pytest.fixture(scope="module")
 def real_run():
     """A short real pick and place (fast closing, short squeeze and hold, sparse record)."""
-    cfg = ScenarioConfig(product=get_product("nominal_ball"), settle_s=0.02, close_speed_rad_s=2.0,
-                         squeeze_s=0.1, hold_s=0.05, record_every=20)
+    from sdh_control.grasp_controller import ControllerConfig
+
+    cfg = ScenarioConfig(product=get_product("nominal_ball"), controller=ControllerConfig(close_speed_rad_s=2.0),
+                         settle_s=0.02, squeeze_s=0.1, hold_s=0.05, record_every=20)
     return run_scenario(cfg)
 
 
