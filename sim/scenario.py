@@ -70,6 +70,7 @@ class ScenarioConfig:
     load_hold_s: pause at the top of the lift [s].
     excite: shake before transport (thesis 6-4).
     mu_static, mu_kinetic: gripper-item friction (default: the product's).
+    presettle_s: time the item gets to come to rest before the scenario's clock starts [s].
     settle_s, close_timeout_s, squeeze_s, hold_s: phase durations [s].
     loss_window_s: a finger without pad contact this long means the item is lost [s].
     ground_truth_estimate: feed the simulator's true object position to the controller
@@ -87,6 +88,7 @@ class ScenarioConfig:
     excite: bool = False
     mu_static: float | None = None
     mu_kinetic: float | None = None
+    presettle_s: float = 0.3
     settle_s: float = 0.1
     close_timeout_s: float = 1.5
     squeeze_s: float = 0.3
@@ -105,7 +107,7 @@ class ScenarioConfig:
         for name in ("mu_static", "mu_kinetic"):
             if getattr(self, name) is not None:
                 _positive(getattr(self, name), name)
-        for name in ("load_lift_m", "load_speed_m_s", "load_hold_s", "settle_s", "close_timeout_s",
+        for name in ("load_lift_m", "load_speed_m_s", "load_hold_s", "presettle_s", "settle_s", "close_timeout_s",
                      "squeeze_s", "hold_s", "loss_window_s"):
             _positive(getattr(self, name), name)
         if not (isinstance(self.record_every, int) and self.record_every >= 1):
@@ -197,16 +199,30 @@ def run_scenario(
     wall0 = time.perf_counter()
     product = config.product
     radius = product.grip_radius_m
-    z_centre = rest_centre_height(product) - product.grip_mass_kg * 9.81 / product.grip_stiffness_n_per_m
     theta_c, d_contact = _grasp_pose(radius)
-    palm_z = z_centre + d_contact + _B + _C * math.cos(theta_c)
     theta_open = theta_c - 0.25
     finger_open = (theta_open, -theta_open, theta_open, -theta_open)
     wc = WorldConfig(dt_s=config.dt_s) if world_config is None else world_config
-    world = World(wc, carriage_start=(0.0, palm_z), finger_start=finger_open)
+    rest_z = rest_centre_height(product)
+    world = World(wc, carriage_start=(0.0, rest_z + 0.6), finger_start=finger_open)
     try:
-        item = build_product(world, product, (0.0, rest_centre_height(product)))
-        return _run(config, world, item, (0.0, palm_z), wall0, progress, time_stages)
+        item = build_product(world, product, (0.0, rest_z))
+        # before the scenario starts the item comes to rest in the box (a net sags, a ball
+        # sinks into the floor by m g / k), with the hand far above; then the palm is placed
+        # where the fingers close on the gripped body's centre (the approach is not simulated)
+        model = HandModel()
+        fi = model.finger_idx
+        for _ in range(max(1, int(round(config.presettle_s / config.dt_s)))):
+            q, _v = world.gripper_joint_states()
+            world.set_finger_torques(model.gravity(q)[fi])
+            world.set_carriage((0.0, rest_z + 0.6), (0.0, 0.0))
+            item.apply_internal_forces(world)
+            world.step()
+        centre = item.grip_centre(world)
+        palm = (float(centre[0]), float(centre[2] + d_contact + _B + _C * math.cos(theta_c)))
+        world.place_carriage(palm)
+        world.reset_clock()
+        return _run(config, world, item, palm, wall0, progress, time_stages)
     finally:
         world.close()
 

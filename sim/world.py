@@ -448,6 +448,17 @@ class World:
             physicsClientId=self.cid,
         )
 
+    def place_carriage(self, position: tuple[float, float]) -> None:
+        """Teleport the carriage to (x, z) [m] at rest (the approach is not simulated)."""
+        for j, value in zip(self.carriage_joints, position):
+            pb.resetJointState(self.gripper.body_id, j, float(value), 0.0, physicsClientId=self.cid)
+        self.set_carriage(position, (0.0, 0.0))
+
+    def reset_clock(self) -> None:
+        """Restart the world's time at zero (the physics state is kept)."""
+        self.steps = 0
+        self.time_s = 0.0
+
     def gripper_joint_states(self) -> tuple[np.ndarray, np.ndarray]:
         """Measured ``q`` [m, rad] and ``v`` [m/s, rad/s] in Pinocchio order."""
         states = pb.getJointStates(self.gripper.body_id, self.all_joints, physicsClientId=self.cid)
