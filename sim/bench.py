@@ -1,0 +1,170 @@
+"""``python -m sim.bench``: how fast the closed loop is, against pybullet's own step.
+
+Measured, in one process on one core unless stated, with several repetitions and medians:
+
+- ``bare_step_us``: ``stepSimulation`` of the nominal-ball scene (gripper, ball, boxes) with
+  the same bodies and contacts as the pick (timed inside the pick loop, stage ``step``);
+- ``loop_step_us``: the whole closed loop per physics step (sensing with pad synthesis,
+  friction switch, estimator, both controllers, actuation, monitoring, logging);
+- ``overhead_ratio`` = loop / bare, and ``stages_us``: the per-stage breakdown;
+- ``real_time_factor``: simulated / wall time of a whole pick, keyed ``product@rate_hz``, for
+  the nominal ball, the pendulum and the full net with oranges at 1 kHz and 2 kHz (a run that
+  cannot be built, e.g. the net's explicit links at 1 kHz, is reported with its reason);
+- ``sweep_runs_per_min``: a small sweep of nominal-ball picks with 1 and 2 worker processes;
+- ``peak_rss_mb``: the peak resident memory of this process and of its workers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any, Sequence
+
+__all__ = ["main", "run", "measure_loop", "measure_rtf", "measure_sweep"]
+
+
+def _pick(product: str, dt_s: float, time_stages: bool = False):
+    from sim.products import get_product
+    from sim.scenario import ScenarioConfig, run_scenario
+
+    return run_scenario(ScenarioConfig(product=get_product(product), dt_s=dt_s), time_stages=time_stages)
+
+
+def measure_loop(repeats: int = 3) -> dict[str, Any]:
+    """Bare step, loop step and the stage breakdown of nominal-ball picks at 2 kHz (medians)."""
+    bare, loop, stages = [], [], []
+    for _ in range(repeats):
+        r = _pick("nominal_ball", 0.0005, time_stages=True)
+        st = {k: v / r.steps * 1e6 for k, v in r.stage_times_s.items()}
+        bare.append(st["step"])
+        loop.append(sum(st.values()))
+        stages.append(st)
+    med = {k: statistics.median(s[k] for s in stages) for k in stages[0]}
+    return {
+        "bare_step_us": statistics.median(bare),
+        "loop_step_us": statistics.median(loop),
+        "overhead_ratio": statistics.median(l / b for l, b in zip(loop, bare)),
+        "stages_us": med,
+    }
+
+
+def measure_rtf(products: Sequence[str], rates_hz: Sequence[int], repeats: int = 2) -> dict[str, Any]:
+    """Real-time factor of whole picks, keyed ``product@rate``; failures keep their reason."""
+    out: dict[str, Any] = {}
+    for product in products:
+        for rate in rates_hz:
+            key = f"{product}@{rate}"
+            try:
+                vals = []
+                for _ in range(repeats):
+                    r = _pick(product, 1.0 / rate)
+                    vals.append(r.sim_time_s / r.wall_time_s)
+                out[key] = statistics.median(vals)
+            except ValueError as exc:
+                out[key] = {"error": str(exc).splitlines()[0]}
+    return out
+
+
+def _sweep_job(seed: int) -> float:
+    r = _pick("nominal_ball", 0.0005)
+    return r.sim_time_s
+
+
+def measure_sweep(workers: Sequence[int], runs: int = 4) -> dict[str, float]:
+    """Runs per minute of a small sweep of nominal-ball picks with each worker count."""
+    out: dict[str, float] = {}
+    for n in workers:
+        t0 = time.perf_counter()
+        with ProcessPoolExecutor(max_workers=n) as ex:
+            list(ex.map(_sweep_job, range(runs)))
+        out[str(n)] = runs / ((time.perf_counter() - t0) / 60.0)
+    return out
+
+
+def _peak_rss_mb() -> dict[str, float]:
+    self_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    child_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return {"self": self_kb / 1024.0, "children": child_kb / 1024.0}
+
+
+def run(*, repeats: int = 3, quick: bool = False, progress=None) -> dict[str, Any]:
+    """All benchmark figures as a dict (``quick``: one repetition, fewer cases, for smoke tests)."""
+    def note(msg: str) -> None:
+        if progress is not None:
+            progress(msg)
+
+    reps = 1 if quick else repeats
+    note("closed loop vs bare step")
+    res: dict[str, Any] = measure_loop(reps)
+    note("real-time factors")
+    products = ("nominal_ball",) if quick else ("nominal_ball", "pendulum", "net_with_oranges")
+    rates = (2000,) if quick else (1000, 2000)
+    res["real_time_factor"] = measure_rtf(products, rates, repeats=1 if quick else 2)
+    note("sweep throughput")
+    res["sweep_runs_per_min"] = measure_sweep((1,) if quick else (1, 2), runs=2 if quick else 4)
+    rss = _peak_rss_mb()
+    res["peak_rss_mb"] = max(rss.values())
+    res["peak_rss_mb_by_process"] = rss
+    res["machine"] = {
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+    }
+    res["targets"] = {
+        "overhead_ratio_max": 1.5,
+        "nominal_ball@2000_min": 9.0,
+        "net_with_oranges_min": 1.0,
+        "e1_minutes_max": 1.0,
+    }
+    return res
+
+
+def _summary(res: dict[str, Any]) -> str:
+    lines = [
+        f"bare step        {res['bare_step_us']:8.1f} us   (pybullet stepSimulation, nominal-ball scene)",
+        f"closed loop      {res['loop_step_us']:8.1f} us   per physics step, overhead ratio {res['overhead_ratio']:.2f}"
+        " (target <= 1.5)",
+        "stages           " + ", ".join(f"{k} {v:.1f}" for k, v in res["stages_us"].items()) + " us",
+    ]
+    for key, val in res["real_time_factor"].items():
+        txt = f"{val:.2f}x real time" if isinstance(val, float) else f"not run: {val['error']}"
+        lines.append(f"RTF {key:22s} {txt}")
+    for n, rpm in res["sweep_runs_per_min"].items():
+        lines.append(f"sweep, {n} worker(s)  {rpm:.1f} runs/min")
+    lines.append(f"peak RSS         {res['peak_rss_mb']:.0f} MB")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m sim.bench", description=__doc__.splitlines()[0])
+    p.add_argument("--json", metavar="PATH|-", help="write the figures as JSON ('-' for stdout)")
+    p.add_argument("--repeats", type=int, default=3, help="repetitions for the medians (default 3)")
+    p.add_argument("--quick", action="store_true", help="one repetition, fewer cases (smoke test)")
+    args = p.parse_args(argv)
+    if args.repeats < 1:
+        print("error: --repeats must be at least 1", file=sys.stderr)
+        return 2
+    res = run(repeats=args.repeats, quick=args.quick,
+              progress=lambda m: print(f"... {m}", file=sys.stderr, flush=True))
+    if args.json:
+        text = json.dumps(res, indent=2, sort_keys=True)
+        if args.json == "-":
+            print(text)
+        else:
+            with open(args.json, "w") as fh:
+                fh.write(text + "\n")
+    if args.json != "-":
+        print(_summary(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""The command line of :mod:`sim.sweep` (``python -m sim.sweep``).
+
+Exit status: 0 when every run was done (failed or diverged runs are recorded results),
+2 for bad input (one line on stderr naming the problem), 130 when interrupted (Ctrl-C or
+SIGTERM; every finished run stays in the results file, rerun to resume).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+from pathlib import Path
+from typing import Any, Sequence, TextIO
+
+from sim.sweep import SweepInterrupted, gqm_table, load_results, load_sweep, run_sweep, shipped_sweeps
+
+__all__ = ["main", "build_parser", "ProgressBar"]
+
+
+class _InputError(ValueError):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        raise _InputError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m sim.sweep", description="Run a parameter sweep of the pick-and-place scenario.")
+    p.add_argument("sweep", nargs="?", help="sweep file (TOML) or the name of a shipped sweep (see --list)")
+    p.add_argument("--out", type=Path, help="results file (JSONL; default out/sweep-<name>.jsonl); an existing one is resumed")
+    p.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs; 1 runs in this process)")
+    p.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler (e.g. tcp://10.0.0.5:8786)")
+    p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
+    p.add_argument("--dry-run", action="store_true", help="validate and count the runs, run nothing")
+    p.add_argument("--table", type=int, nargs="?", const=10, metavar="N",
+                   help="afterwards print the N best runs by GQM%%_comb (thesis eq. 6-4; default 10)")
+    p.add_argument("--list", action="store_true", help="list the shipped sweeps and exit")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    return p
+
+
+class ProgressBar:
+    """``\\r[####    ] 37/195 runs, 12.3 s, ETA 21 s`` on a stream (stderr)."""
+
+    def __init__(self, stream: TextIO = sys.stderr, width: int = 30) -> None:
+        self.stream = stream
+        self.width = width
+        self.shown = False
+
+    def __call__(self, done: int, total: int, elapsed: float, record: dict[str, Any] | None = None) -> None:
+        filled = int(self.width * done / total) if total else self.width
+        eta = elapsed / done * (total - done) if done else float("nan")
+        eta_text = f"ETA {eta:.0f} s" if done < total else "done"
+        self.stream.write(f"\r[{'#' * filled}{' ' * (self.width - filled)}] {done}/{total} runs, {elapsed:.1f} s, {eta_text}  ")
+        self.stream.flush()
+        self.shown = True
+
+    def end(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.shown = False
+
+
+def _table_text(rows: list[dict[str, Any]], n: int, varied: list[str]) -> str:
+    good = sorted((r for r in rows if r["gqm_percent_comb"] is not None), key=lambda r: -r["gqm_percent_comb"])[:n]
+    ref = rows[0]["gqm_ref"] if rows else None
+    head = "  ".join(f"{v:>10s}" for v in varied)
+    lines = [f"GQM_ref (largest mean GQM) {ref:.4f}" if ref else "GQM_ref: no usable run",
+             f"{head}  {'held':>5s}  {'GQM':>7s}  {'GQM%':>6s}  {'t%':>6s}  {'comb':>6s}"]
+    for r in good:
+        vals = "  ".join(f"{str(r['params'].get(v)):>10s}" for v in varied)
+        lines.append(f"{vals}  {str(r['held']):>5s}  {r['gqm_mean']:7.4f}  {r['gqm_percent']:6.1f}  "
+                     f"{r['t_percent']:6.1f}  {r['gqm_percent_comb']:6.1f}")
+    return "\n".join(lines)
+
+
+def _sigterm(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        if args.list:
+            for name, path in shipped_sweeps().items():
+                sweep = load_sweep(path)
+                print(f"{name:14s} {len(sweep.runs):4d} runs  {sweep.description}")
+            return 0
+        if args.sweep is None:
+            raise _InputError("give a sweep file or the name of a shipped sweep (see --list)")
+        if args.workers is not None and args.workers < 1:
+            raise _InputError(f"--workers must be at least 1, got {args.workers}")
+        if args.table is not None and args.table < 1:
+            raise _InputError(f"--table must be at least 1, got {args.table}")
+        sweep = load_sweep(args.sweep)
+        out = args.out if args.out is not None else Path("out") / f"sweep-{sweep.name}.jsonl"
+        if args.dry_run:
+            print(f"sweep {sweep.name}: {len(sweep.runs)} runs, valid; results would go to {out}")
+            return 0
+        if args.dask is not None:
+            try:
+                import distributed  # noqa: F401
+            except ImportError:
+                raise _InputError("--dask needs the 'distributed' package (pip install distributed)") from None
+    except (ValueError, OSError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"error: {msg}", file=sys.stderr)
+        return 2
+    bar = None if args.quiet else ProgressBar()
+    previous = signal.signal(signal.SIGTERM, _sigterm)
+    try:
+        summary = run_sweep(sweep, out, workers=args.workers, dask=args.dask, progress=bar)
+    except SweepInterrupted as exc:
+        if bar is not None:
+            bar.end()
+        s = exc.summary
+        print(f"interrupted: {s.done + s.skipped} of {s.total} runs are in {s.out}; rerun the same command to resume",
+              file=sys.stderr)
+        return 130
+    except (ValueError, OSError) as exc:
+        if bar is not None:
+            bar.end()
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"error: {msg}", file=sys.stderr)
+        return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    if bar is not None:
+        bar.end()
+    if not args.quiet:
+        print(summary.line(), file=sys.stderr)
+    if args.table is not None:
+        keys = {r.key for r in sweep.runs}
+        rows = gqm_table([r for r in load_results(out) if r["key"] in keys])
+        varied = sorted({k for r in sweep.runs for k, v in r.params.items()
+                         if any(o.params.get(k) != v for o in sweep.runs)})
+        print(_table_text(rows, args.table, varied))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

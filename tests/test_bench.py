@@ -1,0 +1,30 @@
+"""Smoke test of the benchmark: it runs and reports every figure the issue asks for.
+No timed assertions (machines are noisy); only structure and consistency."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from sim import bench
+
+
+@pytest.mark.slow
+def test_bench_quick_reports_all_figures(capsys) -> None:
+    assert bench.main(["--quick", "--json", "-"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    for key in ("bare_step_us", "loop_step_us", "overhead_ratio", "real_time_factor", "sweep_runs_per_min", "peak_rss_mb"):
+        assert key in res
+    assert res["bare_step_us"] > 0
+    # the loop includes the bare step, so the ratio is at least 1
+    assert res["overhead_ratio"] >= 1.0
+    assert res["loop_step_us"] == pytest.approx(sum(res["stages_us"].values()), rel=1e-9)
+    assert res["real_time_factor"]["nominal_ball@2000"] > 0
+    assert res["sweep_runs_per_min"]["1"] > 0
+    assert res["peak_rss_mb"] > 10
+
+
+def test_bench_rejects_bad_repeats(capsys) -> None:
+    assert bench.main(["--repeats", "0"]) == 2
+    assert "repeats" in capsys.readouterr().err

@@ -1,0 +1,332 @@
+"""GraspController without pybullet: hand-built measurements of a symmetric ball grasp.
+
+The grasp: palm at (0, 0.3) m, proximal angles asin((a - e - R) / c) with R = 50 mm and the
+distal angles opposite, so both distal phalanges hang vertical and their pads touch a 50 mm
+ball whose centre lies on the palm centre line (the scenario's grasp pose). The pads report
+force and COP as :func:`sdh_control.tactile.read_pad` would (``PadReading``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sdh_control.computed_torque import ObjectModel
+from sdh_control.grasp_controller import ControllerConfig, GraspController
+from sdh_control.measurement import Measurement
+from sdh_control.model import PAD_FRAMES, HandModel
+from sdh_control.tactile import PadReading, SlipFilterParams
+
+A, C, E = 0.02858, 0.0865, 0.01283  # SDH geometry [m] (docs/model.md)
+THETA = math.asin((A - E - 0.05) / C)  # proximal angle touching a 50 mm ball [rad]
+Q_GRASP = np.array([0.0, 0.3, THETA, -THETA, THETA, -THETA])
+U0, V0 = 0.021, 0.0102  # contact on the distal pads [m] (pad centre line)
+PALM = ((0.0, 0.3), (0.0, 0.0), (0.0, 0.0))  # palm set-point: at rest at the grasp
+DT = 1.0 / 2000.0
+NO_CONTACT = PadReading(0.0, (0.0, 0.0), False)
+
+
+@pytest.fixture(scope="module")
+def hand() -> HandModel:
+    return HandModel()
+
+
+def meas(
+    q: np.ndarray = Q_GRASP,
+    forces: tuple[float, float] = (1.0, 1.0),
+    u: tuple[float, float] = (U0, U0),
+    touch: tuple[bool, bool] = (True, True),
+    t: float = 0.0,
+) -> Measurement:
+    """Both distal pads (finger 1, finger 2) at COP ``u`` [m] with ``forces`` [N]."""
+    pads = [NO_CONTACT] * 4
+    for f in (0, 1):
+        if touch[f]:
+            pads[PAD_FRAMES.index(f"f{f + 1}_distal_pad")] = PadReading(forces[f], (u[f], V0), True)
+    return Measurement(t, q, np.zeros(6), tuple(pads))
+
+
+def grasped(hand: HandModel, **cfg) -> GraspController:
+    ctl = GraspController(hand, ControllerConfig(**cfg))
+    assert ctl.start_grasp(meas())
+    return ctl
+
+
+# ---------------------------------------------------------------------------------- closing
+
+
+def test_close_advances_reference_and_stops_finger_on_contact(hand):
+    cfg = ControllerConfig()
+    ctl = GraspController(hand, cfg)
+    q_open = Q_GRASP.copy()
+    q_open[2:] = [THETA - 0.25, -(THETA - 0.25), THETA - 0.25, -(THETA - 0.25)]
+    g = hand.gravity(q_open)[hand.finger_idx]
+    step = cfg.close_speed_rad_s * cfg.dt_s
+    for n in range(1, 11):  # no contact: both fingers close
+        out, both = ctl.close(meas(q_open, touch=(False, False)))
+        assert not both and math.isnan(out.fn_ref_n) and out.ct is None
+        # tau = g + Kp (q_ref - q), q_ref proximal +n step, distal -n step
+        np.testing.assert_allclose(out.tau_nm - g, cfg.close_kp * n * step * np.array([1, -1, 1, -1]), rtol=1e-9, atol=1e-14)
+    # finger 1 touches: its reference freezes at the measured angles, finger 2 keeps closing
+    for n in range(11, 16):
+        out, both = ctl.close(meas(q_open, touch=(True, False)))
+        assert not both
+        np.testing.assert_allclose(out.tau_nm[:2] - g[:2], 0.0, atol=1e-12)
+        np.testing.assert_allclose(out.tau_nm[2:] - g[2:], cfg.close_kp * n * step * np.array([1, -1]), rtol=1e-9)
+    out, both = ctl.close(meas(q_open, touch=(True, True)))
+    assert both
+    np.testing.assert_allclose(out.tau_nm - g, 0.0, atol=1e-12)
+    # once stopped a finger stays stopped even if its pad loses contact for a tick
+    out, both = ctl.close(meas(q_open, touch=(False, False)))
+    assert both
+    np.testing.assert_allclose(out.tau_nm - g, 0.0, atol=1e-12)
+
+
+def test_close_proximal_reference_is_capped(hand):
+    cfg = ControllerConfig(close_speed_rad_s=50.0)  # 0.025 rad per tick
+    ctl = GraspController(hand, cfg)
+    q = Q_GRASP.copy()
+    q[2:] = [1.1, 0.0, 1.1, 0.0]
+    g = hand.gravity(q)[hand.finger_idx]
+    for _ in range(20):  # 0.5 rad: the 1.2 rad cap is reached
+        out, _ = ctl.close(meas(q, touch=(False, False)))
+    np.testing.assert_allclose((out.tau_nm - g)[[0, 2]], cfg.close_kp * 0.1, rtol=1e-9)
+
+
+def test_hold_open_is_gravity_compensation_at_rest(hand):
+    ctl = GraspController(hand)
+    out = ctl.hold_open(meas(touch=(False, False)))
+    np.testing.assert_allclose(out.tau_nm, hand.gravity(Q_GRASP)[hand.finger_idx], atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------- grasp start
+
+
+def test_start_grasp_needs_both_contacts(hand):
+    ctl = GraspController(hand)
+    with pytest.raises(RuntimeError, match="start_grasp"):
+        ctl.grasp(meas(), PALM, "squeeze")
+    assert ctl.start_grasp(meas(touch=(True, False))) is False
+    assert ctl.start_grasp(meas(touch=(False, True))) is False
+    assert ctl.start_grasp(meas(touch=(False, False))) is False
+    assert ctl.x_offset is None
+    assert ctl.start_grasp(meas()) is True
+    # the ball centre sits on the palm centre line, 0.05 m from each vertical pad
+    est = ctl.estimator.estimate(meas())
+    assert est.radius_m == pytest.approx(0.05, abs=1e-9)
+    assert ctl.x_offset[0] == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="mode"):
+        ctl.grasp(meas(), PALM, "lift")
+
+
+def test_grasp_without_contact_gives_gravity_torques(hand):
+    ctl = grasped(hand)
+    out = ctl.grasp(meas(touch=(True, False)), PALM, "move")
+    assert out.ct is None and not out.estimate.valid and math.isnan(out.gqm)
+    np.testing.assert_allclose(out.tau_nm, hand.gravity(Q_GRASP)[hand.finger_idx], atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------- squeeze ramp
+
+
+@pytest.mark.parametrize("f_start", [0.3, 3.3])  # below and above fn_init (an impact spike)
+def test_squeeze_ramps_from_start_force_to_fn_init(hand, f_start):
+    ctl = GraspController(hand)
+    assert ctl.start_grasp(meas(forces=(f_start / 2, f_start / 2)))
+    fn_init = ctl.config.fn_init_n
+    for r in (0.0, 0.25, 0.5, 1.0, 1.7, -0.3):
+        out = ctl.grasp(meas(), PALM, "squeeze", ramp=r)
+        rc = min(max(r, 0.0), 1.0)
+        assert out.fn_ref_n == pytest.approx(f_start + rc * (fn_init - f_start), abs=1e-12)
+        assert math.isfinite(out.gqm) and 0.0 < out.gqm < 1.0
+
+
+def test_squeeze_never_adapts(hand):
+    """The floor still carries the item: slip in the squeeze does not raise the reference."""
+    ctl = grasped(hand)
+    for k in range(100):
+        u = U0 + 0.02 * k * DT  # 20 mm/s slip on both pads
+        out = ctl.grasp(meas(u=(u, u)), PALM, "squeeze", ramp=1.0)
+        assert out.fn_ref_n == pytest.approx(2.45, abs=1e-12)
+    assert abs(out.slip_filtered[0]) > 0.019
+    assert ctl.esc.fn_ref_n == pytest.approx(2.45, abs=1e-12)
+    assert out.mass_kg == ctl.config.nominal.mass_kg
+
+
+# ---------------------------------------------------------------------------------- extremum seeking
+
+
+def _slide(ctl, speed, n, mode="move", probing=False, u0=U0):
+    """Both distal COPs move along the pads at ``speed`` [m/s] for ``n`` ticks."""
+    outs = []
+    for k in range(n):
+        u = u0 + speed * k * DT
+        outs.append(ctl.grasp(meas(u=(u, u), t=k * DT), PALM, mode, probing=probing))
+    return outs
+
+
+@pytest.mark.parametrize("speed", [0.01, -0.004])
+def test_esc_rate_is_gamma_times_filtered_slip(hand, speed):
+    ctl = grasped(hand)
+    gamma = ctl.config.gamma
+    outs = _slide(ctl, speed, 200)
+    fn = np.array([o.fn_ref_n for o in outs])
+    eta = np.array([o.slip_filtered for o in outs])
+    assert not any(o.ct.saturated for o in outs)
+    # f_ref,k+1 - f_ref,k = gamma (|eta_1| + |eta_2|) dt (eq. 4-46), tick by tick
+    np.testing.assert_allclose(np.diff(fn), gamma * np.abs(eta[:-1]).sum(axis=1) * DT, rtol=0, atol=1e-12)
+    # the filtered slip converges to the COP speed (per finger: one pad in contact)
+    np.testing.assert_allclose(eta[20:], speed, rtol=1e-3)
+    # over the window the reference grew by gamma * 2 |speed| * T within 2 %
+    growth = fn[-1] - fn[0]
+    expected = gamma * 2 * abs(speed) * (len(fn) - 1) * DT
+    assert growth == pytest.approx(expected, rel=0.02)
+    assert growth > 0
+
+
+def test_load_probe_uses_gamma_load(hand):
+    speed, n = 0.01, 200
+    move = _slide(grasped(hand), speed, n, mode="move")
+    probe = _slide(grasped(hand), speed, n, mode="load", probing=True)
+    plain = _slide(grasped(hand), speed, n, mode="load", probing=False)
+    cfg = ControllerConfig()
+    g_move = move[-1].fn_ref_n - move[0].fn_ref_n
+    assert probe[-1].fn_ref_n - probe[0].fn_ref_n == pytest.approx(g_move * cfg.gamma_load / cfg.gamma, rel=1e-9)
+    assert plain[-1].fn_ref_n - plain[0].fn_ref_n == pytest.approx(g_move, rel=1e-9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.floats(-0.003, 0.003), min_size=5, max_size=40))
+def test_esc_never_lowers_the_reference(hand, steps):
+    ctl = grasped(hand)
+    u = U0
+    prev = -math.inf
+    for k, du in enumerate(steps):
+        u += du * 1e-2  # COP moves of up to 30 um per tick, either way
+        out = ctl.grasp(meas(u=(u, U0 - (u - U0))), PALM, "move")
+        assert out.fn_ref_n >= prev
+        prev = out.fn_ref_n
+    assert ctl.esc.fn_ref_n >= prev
+
+
+def test_no_slip_no_adaptation(hand):
+    ctl = grasped(hand)
+    outs = [ctl.grasp(meas(), PALM, "move") for _ in range(50)]
+    assert {o.fn_ref_n for o in outs} == {2.45}
+    assert all(o.slip_filtered == (0.0, 0.0) for o in outs)
+
+
+def test_constant_force_disables_adaptation(hand):
+    ctl = grasped(hand, constant_force_n=3.82)
+    out = ctl.grasp(meas(), PALM, "squeeze", ramp=1.0)
+    assert out.fn_ref_n == pytest.approx(3.82, abs=1e-12)
+    outs = _slide(ctl, 0.02, 100, mode="load", probing=True) + _slide(ctl, 0.02, 100)
+    assert {o.fn_ref_n for o in outs} == {3.82}
+    assert ctl.esc.fn_ref_n == 2.45  # the adaptation law is not even integrated
+
+
+def test_esc_clamped_by_torque_limits(hand):
+    """With a huge gain the reference stops at the largest force the joint limits allow."""
+    ctl = grasped(hand, gamma=1e6)
+    outs = _slide(ctl, 0.01, 60)
+    last = outs[-1]
+    assert last.fn_ref_n < 1e3
+    # at the clamp the gripping torques drive at least one joint to its limit
+    assert np.max(np.abs(last.ct.tau_unsaturated_nm) / hand.limits.effort_nm) == pytest.approx(1.0, abs=1e-6)
+
+
+# ---------------------------------------------------------------------------------- mass estimate
+
+
+def test_mass_estimate_follows_vertical_error(hand):
+    ctl = grasped(hand)
+    low = ((0.0, 0.3 - 0.001), (0.0, 0.0), (0.0, 0.0))  # palm set-point 1 mm below: e_z = +1 mm
+    m0 = ctl.config.nominal.mass_kg
+    n = 20
+    for _ in range(n):
+        out = ctl.grasp(meas(), low, "move")
+    assert out.ct.error[1] == pytest.approx(0.001, abs=1e-12)
+    # m_dot = -rate e_z: the item sits above the desired pose, so it is lighter than assumed
+    assert out.mass_kg == pytest.approx(m0 - ctl.config.mass_rate * 0.001 * DT * n, abs=1e-12)
+
+
+def test_mass_estimate_load_rate(hand):
+    ctl = grasped(hand)
+    ctl.grasp(meas(), PALM, "load")  # entering the load mode re-captures the pose (e = 0)
+    assert ctl.mass.mass_kg == ctl.config.nominal.mass_kg
+    low = ((0.0, 0.3 - 0.002), (0.0, 0.0), (0.0, 0.0))
+    for _ in range(10):
+        out = ctl.grasp(meas(), low, "load")
+    assert out.ct.error[1] == pytest.approx(0.002, abs=1e-12)
+    rate = ctl.config.mass_rate_load
+    assert out.mass_kg == pytest.approx(0.25 - rate * 0.002 * DT * 10, abs=1e-12)
+
+
+# ---------------------------------------------------------------------------------- slip events
+
+
+def test_slip_event_recaptures_desired_pose(hand):
+    ctl = grasped(hand)
+    offset0 = ctl.x_offset.copy()
+    outs = _slide(ctl, 0.02, 60)  # 20 mm/s > slip_on 5 mm/s: a slip event
+    assert outs[-1].slipping and ctl.reanchors == 0
+    assert abs(outs[-1].ct.error[1]) > 1e-4  # the estimated centre moved with the COPs
+    m_slip = outs[-1].mass_kg
+    assert m_slip == outs[15].mass_kg  # no mass update while slipping
+    u_end = U0 + 0.02 * 59 * DT
+    rest = [ctl.grasp(meas(u=(u_end, u_end)), PALM, "move") for _ in range(30)]
+    assert not rest[-1].slipping and ctl.reanchors == 1
+    # the item now sits elsewhere on the pads and is held there: zero pose error
+    np.testing.assert_allclose(rest[-1].ct.error, 0.0, atol=1e-12)
+    # re-captured where the item sits now: 59 ticks at 20 mm/s down the vertical pads
+    assert ctl.x_offset[1] == pytest.approx(rest[-1].estimate.pose[1] - 0.3, abs=1e-12)
+    assert offset0[1] - ctl.x_offset[1] == pytest.approx(0.02 * 59 * DT, rel=1e-6)
+
+
+def test_no_slip_events_in_squeeze(hand):
+    ctl = grasped(hand)
+    _slide(ctl, 0.02, 60, mode="squeeze")
+    assert not ctl.slipping and ctl.reanchors == 0
+
+
+# ---------------------------------------------------------------------------------- config
+
+
+@pytest.mark.parametrize(
+    "field, value, token",
+    [
+        ("kp", -1.0, "kp"),
+        ("kd", math.nan, "kd"),
+        ("gamma", -5.0, "gamma"),
+        ("fn_init_n", 0.0, "fn_init_n"),
+        ("constant_force_n", -1.0, "constant_force_n"),
+        ("constant_force_n", math.inf, "constant_force_n"),
+        ("gamma_load", -1.0, "gamma_load"),
+        ("mass_rate", math.nan, "mass_rate"),
+        ("mass_rate_load", -1.0, "mass_rate_load"),
+        ("slip_on_m_s", 0.0, "slip_on_m_s"),
+        ("slip_off_m_s", 0.01, "slip_off_m_s"),  # not below slip_on
+        ("slip_cutoff_hz", 1500.0, "cutoff_hz"),  # above Nyquist at 2 kHz
+        ("rate_hz", 0.0, "rate_hz"),
+        ("close_speed_rad_s", 0.0, "close_speed_rad_s"),
+        ("close_kp", -8.0, "close_kp"),
+        ("close_kd", -0.1, "close_kd"),
+        ("nominal", "ball", "nominal"),
+    ],
+)
+def test_bad_config_raises_naming_field(field, value, token):
+    with pytest.raises(ValueError, match=token) as err:
+        ControllerConfig(**{field: value})
+    assert "\n" not in str(err.value)
+
+
+def test_config_defaults_and_dt():
+    cfg = ControllerConfig()
+    assert (cfg.kp, cfg.kd, cfg.gamma, cfg.gamma_load, cfg.fn_init_n) == (100.0, 500.0, 70.0, 300.0, 2.45)
+    assert cfg.constant_force_n is None and cfg.nominal == ObjectModel()
+    assert cfg.dt_s == pytest.approx(1 / 2000, abs=1e-15)
+    assert SlipFilterParams(cfg.slip_cutoff_hz, cfg.rate_hz).cutoff_hz == 250.0
