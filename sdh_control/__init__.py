@@ -28,12 +28,41 @@ from sdh_control.grasp import (
     planar_grasp_matrix,
     time_above,
 )
+from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator, sphere_centre
+from sdh_control.extremum_seeking import ESCParams, ExtremumSeeking, plan_excitation
+from sdh_control.grasp_controller import ControllerConfig, ControlOutput, GraspController
 from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
+from sdh_control.measurement import Measurement
 from sdh_control.model import FINGER_JOINTS, PAD_FRAMES, HandModel, JointLimits, PadPoint
+from sdh_control.tactile import DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, SlipFilter, SlipFilterParams, read_pad
+from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, Shake, TrapezoidProfile
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "DISTAL_PAD",
+    "PROXIMAL_PAD",
+    "ControllerConfig",
+    "ControlOutput",
+    "ESCParams",
+    "ExtremumSeeking",
+    "GraspController",
+    "Hold",
+    "MassAdaptation",
+    "Measurement",
+    "ObjectEstimate",
+    "ObjectEstimator",
+    "PadGeometry",
+    "PadReading",
+    "PalmTrajectory",
+    "PickAndPlacePath",
+    "Shake",
+    "SlipFilter",
+    "SlipFilterParams",
+    "TrapezoidProfile",
+    "plan_excitation",
+    "read_pad",
+    "sphere_centre",
     "FINGER_JOINTS",
     "PAD_FRAMES",
     "PLANAR_ROWS",

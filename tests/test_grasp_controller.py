@@ -235,8 +235,11 @@ def test_esc_clamped_by_torque_limits(hand):
     outs = _slide(ctl, 0.01, 60)
     last = outs[-1]
     assert last.fn_ref_n < 1e3
-    # at the clamp the gripping torques drive at least one joint to its limit
-    assert np.max(np.abs(last.ct.tau_unsaturated_nm) / hand.limits.effort_nm) == pytest.approx(1.0, abs=1e-6)
+    # at the clamp the gripping torques drive one joint to its limit (the clamp is computed
+    # from the previous tick's torques and the COPs keep moving: 1e-3)
+    assert np.max(np.abs(last.ct.tau_unsaturated_nm) / hand.limits.effort_nm) == pytest.approx(1.0, abs=1e-3)
+    # and the reference stays there (within 1 %) while the slip goes on
+    assert np.ptp([o.fn_ref_n for o in outs[-5:]]) < 0.01 * last.fn_ref_n
 
 
 # ---------------------------------------------------------------------------------- mass estimate

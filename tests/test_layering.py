@@ -1,0 +1,39 @@
+"""The layer rule: the controller library never imports pybullet or the simulator, and
+every public name of the package root resolves."""
+
+from __future__ import annotations
+
+import ast
+import pathlib
+import subprocess
+import sys
+
+import sdh_control
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def test_importing_sdh_control_loads_neither_pybullet_nor_sim() -> None:
+    code = "import sys, sdh_control; print('pybullet' in sys.modules, any(m == 'sim' or m.startswith('sim.') for m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.split() == ["False", "False"]
+
+
+def test_no_module_of_sdh_control_mentions_pybullet_or_sim_imports() -> None:
+    for path in sorted((ROOT / "sdh_control").glob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            else:
+                continue
+            for name in names:
+                assert not name.startswith(("pybullet", "sim")), f"{path.name} imports {name}"
+
+
+def test_public_api_resolves() -> None:
+    assert len(sdh_control.__all__) == len(set(sdh_control.__all__))
+    for name in sdh_control.__all__:
+        assert getattr(sdh_control, name) is not None
