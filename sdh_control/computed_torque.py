@@ -276,9 +276,14 @@ class ComputedTorque:
         qdd[model.finger_idx] = _fgc_finger_accelerations(model, kin, acc_cmd, x_dot[2], a_c)
         tau_g = model.rnea(q, v, qdd)[model.finger_idx]
         obj = self.obj
-        if object_mass_kg is not None and object_mass_kg != obj.mass_kg:
-            obj = ObjectModel(object_mass_kg, obj.radius_m, obj.inertia_kg_m2 * object_mass_kg / obj.mass_kg)
-        w_o = object_dynamics(obj, acc_cmd, model.gravity_world[2])
+        if object_mass_kg is None or object_mass_kg == obj.mass_kg:
+            w_o = object_dynamics(obj, acc_cmd, model.gravity_world[2])
+        else:  # the same law with the estimated mass (inertia scaled with it)
+            if not (math.isfinite(object_mass_kg) and object_mass_kg > 0):
+                raise ValueError(f"object_mass_kg must be positive and finite, got {object_mass_kg!r}")
+            m = float(object_mass_kg)
+            inertia = obj.inertia_kg_m2 * m / obj.mass_kg
+            w_o = np.array([m * acc_cmd[0], m * (acc_cmd[1] - model.gravity_world[2]), inertia * acc_cmd[2]])
         f_fingers = np.linalg.solve(kin.J.T, tau_g)
         wrench = kin.G @ f_fingers + w_o
         g_pinv = kin.G_pinv

@@ -1,5 +1,9 @@
 """Metrics of a pick-and-place run (issue 4, item 4): a flat, JSON-ready summary.
 
+The f_n,ref figures (initial, final, peak, excess ratio) are those the controller chose, after
+the squeeze ramp (which starts from the force the closing fingers touched with); a run lost
+during the squeeze reports its squeeze values.
+
 Force bounds are those of the *true* item with the run's friction (thesis 4-1-2); they are for
 evaluation only, the controller never sees them. ``t%(GQM% > 95%)`` of a single run is taken
 against that run's own peak GQM (a sweep normalises by its overall peak instead, eq. 6-4).
@@ -61,7 +65,10 @@ def run_metrics(result: RunResult) -> dict[str, Any]:
     ctl = cfg.controller
     phase = s["phase"]
     grasped = np.isin(phase, [PHASES.index(p) for p in GRASPED_PHASES])
-    fn_ref = s["fn_ref"][grasped]
+    # the reference the controller chose: after the squeeze ramp, which starts from whatever
+    # force the closing fingers happened to touch with
+    chosen = np.isin(phase, [PHASES.index(p) for p in GRASPED_PHASES if p != "squeeze"])
+    fn_ref = s["fn_ref"][chosen if chosen.any() else grasped]
     fn_meas = s["fn_meas"][grasped]
     gqm = s["gqm"][grasped]
     gqm_peak = _finite_max(gqm)

@@ -680,6 +680,9 @@ def gqm_table(
 if __name__ == "__main__":  # python -m sim.sweep: the CLI imports this module as sim.sweep
     import sys
 
-    from sim.sweep_cli import main
+    import sim.sweep_cli
 
-    sys.exit(main())
+    # spawn / forkserver workers re-import the main module: let that be the CLI module
+    # (this file is already imported there as sim.sweep; running it again would warn)
+    sys.modules["__main__"] = sim.sweep_cli
+    sys.exit(sim.sweep_cli.main())

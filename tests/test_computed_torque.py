@@ -205,3 +205,18 @@ def test_grasp_kinematics_pinv_and_h_match_the_grasp_layer(hand, ref_q) -> None:
     np.testing.assert_allclose(kin.G_pinv, np.linalg.pinv(kin.G), atol=1e-12)
     np.testing.assert_allclose(kin.H, hand_object_jacobian(kin.G, kin.J), atol=1e-12)
     assert kin.quality().q2 == pytest.approx(0.0725, abs=1e-4)
+
+
+def test_estimated_mass_equals_a_nominal_model_of_that_mass(hand, ref_q) -> None:
+    """Passing object_mass_kg gives the torques of a controller whose nominal model has that
+    mass (inertia scaled with it)."""
+    x = np.array([0, Z_REF, 0])
+    z3 = np.zeros(3)
+    acc = np.array([0.3, -0.2, 1.5])
+    base = ComputedTorque(hand, ObjectModel(0.25, 0.0769))
+    heavy = ComputedTorque(hand, ObjectModel(0.6, 0.0769, 0.4 * 0.6 * 0.0769**2))
+    r1 = base.compute(ref_q, np.zeros(6), REF_CONTACTS, x, z3, x, z3, acc, 3.0, object_mass_kg=0.6)
+    r2 = heavy.compute(ref_q, np.zeros(6), REF_CONTACTS, x, z3, x, z3, acc, 3.0)
+    np.testing.assert_allclose(r1.tau_unsaturated_nm, r2.tau_unsaturated_nm, atol=1e-12)
+    with pytest.raises(ValueError, match="object_mass_kg"):
+        base.compute(ref_q, np.zeros(6), REF_CONTACTS, x, z3, x, z3, acc, 3.0, object_mass_kg=-1.0)

@@ -1,0 +1,379 @@
+"""``python -m sim.experiments E1 [E2 ...]``: the thesis' chapter-6 experiments, rerunnable.
+
+Each experiment writes its figures (PNG), a ``table.md`` and a ``summary.json`` into
+``out/experiments/<id>/`` (``--out`` to change). Sweeps (E1, E2, E5) go through
+:mod:`sim.sweep`, so they run in parallel (``--workers``) and resume when rerun.
+
+=====  =====================================================================================
+E1     nominal ball, mu_stat 2.0, constant 4.91 N, Kp x Kd (195 runs): mean GQM, t%(GQM%>95%),
+       GQM%_comb heatmaps with the optimum (thesis Fig. 6-3 to 6-5)
+E2     the other balls, Kp, Kd in {50, 100, 500, 1000, 5000}: the Table 6-1 equivalent
+E3     nominal ball, mu (1.0; 0.8), constant 2.45 N: raw slip, its power spectral density and
+       the 250 Hz low-pass (thesis Fig. 6-10 to 6-12)
+E4     constant f_n,min,kin 3.82 N: the baseline (thesis Fig. 6-13)
+E5     ESC gamma in {10, 30, 50, 70, 90} from 2.45 N against f_n,max (Fig. 6-15 to 6-17)
+E6     pendulum: constant 3.82 N vs ESC gamma 50 (Fig. 6-18)
+E7     simplified net and the full net with oranges, gamma 50 (Fig. 6-20)
+E8     pendulum with excitation, gamma 50 (Fig. 6-22)
+=====  =====================================================================================
+
+The thesis runs use the thesis' settings (``sim.pick.THESIS_SETTINGS``: gamma 50, Kp 100,
+Kd 500, no load phase, no mass estimate); E5 to E8 also run our defaults for comparison.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from sdh_control.grasp_controller import ControllerConfig
+from sdh_control.tactile import SlipFilter, SlipFilterParams
+from sim.metrics import item_bounds, run_metrics
+from sim.pick import THESIS_SETTINGS
+from sim.products import get_product
+from sim.scenario import PHASES, RunResult, ScenarioConfig, run_scenario
+
+__all__ = ["EXPERIMENTS", "main", "run_experiment"]
+
+
+def _config(product: str, *, thesis: bool, excite: bool = False, mu_static: float | None = None,
+            mu_kinetic: float | None = None, **ctl: Any) -> ScenarioConfig:
+    base: dict[str, Any] = dict(THESIS_SETTINGS) if thesis else {}
+    base.update(ctl)
+    return ScenarioConfig(
+        product=get_product(product), controller=ControllerConfig(**base), load_phase=not thesis,
+        excite=excite, mu_static=mu_static, mu_kinetic=mu_kinetic,
+    )
+
+
+def _run_many(configs: dict[str, ScenarioConfig], workers: int) -> dict[str, RunResult]:
+    names = list(configs)
+    if workers <= 1 or len(names) == 1:
+        return {n: run_scenario(configs[n]) for n in names}
+    with ProcessPoolExecutor(max_workers=min(workers, len(names))) as ex:
+        return dict(zip(names, ex.map(run_scenario, [configs[n] for n in names])))
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def _shade_phases(ax, result: RunResult) -> None:
+    starts = sorted(result.phases.items(), key=lambda kv: kv[1])
+    colours = {"squeeze": "#f4e4c1", "load": "#dcefd6", "excite": "#f7d6e0", "transport": "#d9edf2", "hold": "#eeeeee"}
+    for i, (name, t0) in enumerate(starts):
+        t1 = starts[i + 1][1] if i + 1 < len(starts) else result.sim_time_s
+        if name in colours:
+            ax.axvspan(t0, t1, color=colours[name], alpha=0.5, lw=0)
+
+
+def _series_figure(results: dict[str, RunResult], title: str, path: Path, *, slip: bool = False) -> Path:
+    """GQM and f_n,ref (with the measured force and the bounds) of several runs."""
+    n = 3 if slip else 2
+    fig = Figure(figsize=(11, 3.2 * n))
+    axes = fig.subplots(n, 1, sharex=True)
+    first = next(iter(results.values()))
+    _shade_phases(axes[0], first)
+    b = item_bounds(first)
+    for name, r in results.items():
+        s = r.series
+        line, = axes[0].plot(s["t"], s["gqm"], lw=1.2, label=name)
+        axes[1].plot(s["t"], s["fn_ref"], lw=1.4, color=line.get_color(), label=f"{name}: f_n,ref")
+        axes[1].plot(s["t"], s["fn_meas"], lw=0.8, ls=":", color=line.get_color())
+        if r.lost_at_s is not None:
+            for ax in axes:
+                ax.axvline(r.lost_at_s, color=line.get_color(), lw=1, ls="--")
+        if slip:
+            axes[2].plot(s["t"], s["slip_f_1"], lw=0.8, color=line.get_color(), label=f"{name}: finger 1")
+    for val, lab, ls in ((b.fn_min_static_n, "f_n,min,stat", ":"), (b.fn_min_kinetic_n, "f_n,min,kin", "--"),
+                         (b.fn_max_n, "f_n,max", "-.")):
+        axes[1].axhline(val, color="k", lw=0.8, ls=ls, label=f"{lab} {val:.2f} N")
+    axes[0].set_ylabel("GQM Q2 [-]")
+    axes[1].set_ylabel("gripping force [N]")
+    axes[0].legend(fontsize=8, loc="best")
+    axes[1].legend(fontsize=7, loc="upper left", ncol=2)
+    if slip:
+        axes[2].set_ylabel("filtered slip [m/s]")
+        axes[2].legend(fontsize=8)
+    axes[-1].set_xlabel("time [s] (dotted: measured f_n; dashed vertical: item lost)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _row(name: str, r: RunResult) -> dict[str, Any]:
+    m = run_metrics(r)
+    return {
+        "run": name, "held": m["held"], "lost_at_s": m["lost_at_s"], "fn_ref_final_n": m["fn_ref_final_n"],
+        "fn_ref_peak_n": m["fn_ref_peak_n"], "fn_max_n": m["fn_max_n"], "excess_ratio": m["excess_ratio"],
+        "gqm_mean": m["gqm_mean"], "gqm_min": m["gqm_min"], "slip_peak_m_s": m["slip_peak_m_s"],
+        "wall_time_s": m["wall_time_s"],
+    }
+
+
+def _markdown(rows: list[dict[str, Any]]) -> str:
+    if not rows:
+        return ""
+    keys = list(rows[0])
+
+    def fmt(v: Any) -> str:
+        if v is None:
+            return "-"
+        if isinstance(v, bool):
+            return "yes" if v else "no"
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        return str(v)
+
+    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(fmt(r[k]) for k in keys) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------- sweep experiments
+def _sweep(name: str, out: Path, workers: int, progress) -> list[dict[str, Any]]:
+    from sim.sweep import load_results, load_sweep, run_sweep
+
+    sweep = load_sweep(name)
+    results_path = out / "results.jsonl"
+
+    def prog(done: int, total: int, elapsed: float, rec: dict[str, Any]) -> None:
+        if progress is not None:
+            progress(f"{name}: {done}/{total} runs, {elapsed:.0f} s")
+
+    run_sweep(sweep, results_path, workers=workers, progress=prog)
+    keys = {r.key for r in sweep.runs}
+    return [r for r in load_results(results_path) if r["key"] in keys]
+
+
+def _heatmaps(rows: list[dict[str, Any]], path: Path, title: str) -> dict[str, Any]:
+    kps = sorted({r["params"]["kp"] for r in rows})
+    kds = sorted({r["params"]["kd"] for r in rows})
+    grids = {k: np.full((len(kps), len(kds)), np.nan) for k in ("gqm_mean", "t_percent", "gqm_percent_comb")}
+    for r in rows:
+        i, j = kps.index(r["params"]["kp"]), kds.index(r["params"]["kd"])
+        for k in grids:
+            grids[k][i, j] = np.nan if r[k] is None else r[k]
+    comb = np.nan_to_num(grids["gqm_percent_comb"], nan=-1.0)
+    bi, bj = np.unravel_index(int(np.argmax(comb)), comb.shape)
+    fig = Figure(figsize=(16, 5))
+    axes = fig.subplots(1, 3)
+    for ax, (k, lab) in zip(axes, (("gqm_mean", "mean GQM [-]"), ("t_percent", "t%(GQM% > 95%) [%]"),
+                                     ("gqm_percent_comb", "GQM%_comb [%]"))):
+        im = ax.imshow(grids[k], origin="lower", aspect="auto", cmap="viridis")
+        ax.set_xticks(range(len(kds)), [f"{v:g}" for v in kds], rotation=90, fontsize=7)
+        ax.set_yticks(range(len(kps)), [f"{v:g}" for v in kps], fontsize=7)
+        ax.set_xlabel("Kd [1/s]")
+        ax.set_ylabel("Kp [1/s^2]")
+        ax.set_title(lab)
+        ax.plot(bj, bi, "s", ms=12, mfc="none", mec="k", mew=2)
+        fig.colorbar(im, ax=ax, shrink=0.8)
+    fig.suptitle(f"{title} (black square: best GQM%_comb at Kp {kps[bi]:g}, Kd {kds[bj]:g})")
+    fig.tight_layout()
+    _save(fig, path)
+    return {"best_kp": kps[bi], "best_kd": kds[bj], "best_comb": float(comb[bi, bj])}
+
+
+def e1(out: Path, workers: int, progress) -> dict[str, Any]:
+    from sim.sweep import gqm_table
+
+    recs = _sweep("e1_gains", out, workers, progress)
+    rows = gqm_table(recs)
+    best = _heatmaps(rows, out / "e1_heatmaps.png", "E1: nominal ball, mu_stat 2.0, constant 4.91 N")
+    first = next((r for r in rows if r["params"]["kp"] == 1 and r["params"]["kd"] == 100), None)
+    held = sum(1 for r in rows if r["held"])
+    summary = {
+        "runs": len(rows), "held": held, "gqm_max_mean": rows[0]["gqm_ref"] if rows else None,
+        "gqm_mean_kp1_kd100": first["gqm_mean"] if first else None, **best,
+        "thesis": {"gqm_mean_kp1_kd100": 0.0373, "gqm_max": 0.0512, "best_kp": 500, "best_kd": 500},
+    }
+    table = [{"kp": r["params"]["kp"], "kd": r["params"]["kd"], "held": r["held"], "gqm_mean": r["gqm_mean"],
+              "t_percent": r["t_percent"], "gqm_percent_comb": r["gqm_percent_comb"]} for r in rows]
+    (out / "table.md").write_text(_markdown(table))
+    return summary
+
+
+def e2(out: Path, workers: int, progress) -> dict[str, Any]:
+    from sim.sweep import gqm_table
+
+    recs = _sweep("e2_balls", out, workers, progress)
+    by_product: dict[str, list] = {}
+    for r in recs:
+        by_product.setdefault(r["params"]["product"], []).append(r)
+    table = []
+    for product, prs in by_product.items():
+        rows = gqm_table(prs)
+
+        def comb(kp: float, kd: float) -> float | None:
+            for r in rows:
+                if r["params"]["kp"] == kp and r["params"]["kd"] == kd:
+                    return r["gqm_percent_comb"]
+            return None
+
+        best = max(rows, key=lambda r: -1 if r["gqm_percent_comb"] is None else r["gqm_percent_comb"])
+        table.append({
+            "product": product, "kp_opt": best["params"]["kp"], "kd_opt": best["params"]["kd"],
+            "comb_opt": best["gqm_percent_comb"], "comb_500_500": comb(500, 500), "comb_100_500": comb(100, 500),
+            "held_runs": sum(1 for r in rows if r["held"]), "runs": len(rows),
+        })
+    (out / "table.md").write_text(_markdown(table))
+    return {"table": table}
+
+
+def e3(out: Path, workers: int, progress) -> dict[str, Any]:
+    cfg = _config("nominal_ball", thesis=True, constant_force_n=2.45)
+    r = run_scenario(cfg)
+    s = r.series
+    grasp = np.isin(s["phase"], [PHASES.index(p) for p in ("squeeze", "load", "excite", "transport", "hold")])
+    t = s["t"][grasp]
+    raw = s["slip_raw_1"][grasp]
+    dt = cfg.dt_s
+    # periodogram of the raw slip while grasped (Hann window), one-sided PSD [(m/s)^2 / Hz]
+    x = raw - raw.mean()
+    w = np.hanning(len(x))
+    spec = np.fft.rfft(x * w)
+    freqs = np.fft.rfftfreq(len(x), dt)
+    psd = (np.abs(spec) ** 2) * 2 * dt / np.sum(w**2)
+    cum = np.cumsum(psd)
+    share_250 = float(cum[freqs <= 250.0][-1] / cum[-1]) if cum[-1] > 0 else math.nan
+    filt = SlipFilter(SlipFilterParams(250.0, 1.0 / dt))
+    fig = Figure(figsize=(11, 9))
+    ax = fig.subplots(3, 1)
+    ax[0].plot(t, raw, lw=0.6, label="raw slip, finger 1")
+    ax[0].plot(t, s["slip_f_1"][grasp], lw=1.0, label="filtered (250 Hz)")
+    if r.lost_at_s is not None:
+        ax[0].axvline(r.lost_at_s, color="r", ls="--", label=f"lost at {r.lost_at_s:.3f} s")
+    ax[0].set_ylabel("slip [m/s]")
+    ax[0].set_xlabel("time [s]")
+    ax[0].legend(fontsize=8)
+    ax[1].loglog(freqs[1:], psd[1:], lw=0.7)
+    ax[1].axvline(250.0, color="k", ls="--", label="cut-off 250 Hz")
+    ax[1].set_xlabel("frequency [Hz]")
+    ax[1].set_ylabel("PSD [(m/s)^2/Hz]")
+    ax[1].legend(fontsize=8)
+    ax[2].semilogx(freqs[1:], cum[1:] / cum[-1], lw=1)
+    ax[2].axvline(250.0, color="k", ls="--")
+    ax[2].set_xlabel("frequency [Hz]")
+    ax[2].set_ylabel("cumulative share of power")
+    fig.suptitle(f"E3: nominal ball, constant 2.45 N, mu (1.0; 0.8): {'held' if r.held else 'lost'}; "
+                 f"{100 * share_250:.1f} % of the slip power below 250 Hz")
+    fig.tight_layout()
+    _save(fig, out / "e3_slip_psd.png")
+    del filt
+    rows = [_row("constant 2.45 N", r)]
+    (out / "table.md").write_text(_markdown(rows))
+    return {"held": r.held, "lost_at_s": r.lost_at_s, "power_share_below_250hz": share_250, "rows": rows,
+            "thesis": {"held": False, "cutoff_hz": 250}}
+
+
+def e4(out: Path, workers: int, progress) -> dict[str, Any]:
+    results = _run_many({"constant 3.82 N": _config("nominal_ball", thesis=True, constant_force_n=3.82),
+                         "constant 2.45 N": _config("nominal_ball", thesis=True, constant_force_n=2.45)}, workers)
+    _series_figure(results, "E4: nominal ball, constant f_n,min,kin 3.82 N (baseline) vs 2.45 N", out / "e4_baseline.png")
+    rows = [_row(n, r) for n, r in results.items()]
+    (out / "table.md").write_text(_markdown(rows))
+    return {"rows": rows, "thesis": {"held_at_3.82": True}}
+
+
+def e5(out: Path, workers: int, progress) -> dict[str, Any]:
+    recs = _sweep("e5_gamma", out, workers, progress)
+    configs = {f"gamma {g:g} (thesis settings)": _config("nominal_ball", thesis=True, gamma=g) for g in (10, 30, 50, 70, 90)}
+    configs["ours (defaults)"] = _config("nominal_ball", thesis=False)
+    results = _run_many(configs, workers)
+    _series_figure(results, "E5: nominal ball, ESC from 2.45 N: gamma sweep vs f_n,max", out / "e5_gamma.png")
+    rows = [_row(n, r) for n, r in results.items()]
+    (out / "table.md").write_text(_markdown(rows))
+    return {"rows": rows, "sweep_records": len(recs),
+            "thesis": {"gamma_10": "fails", "gamma_30_50": "below f_n,max", "gamma_70": "just above", "gamma_90": "far above"}}
+
+
+def e6(out: Path, workers: int, progress) -> dict[str, Any]:
+    results = _run_many({
+        "constant 3.82 N": _config("pendulum", thesis=True, constant_force_n=3.82),
+        "ESC gamma 50 (thesis settings)": _config("pendulum", thesis=True, gamma=50.0),
+        "ours (defaults)": _config("pendulum", thesis=False),
+    }, workers)
+    _series_figure(results, "E6: pendulum, constant 3.82 N vs ESC", out / "e6_pendulum.png")
+    rows = [_row(n, r) for n, r in results.items()]
+    (out / "table.md").write_text(_markdown(rows))
+    return {"rows": rows, "thesis": {"constant": "lost", "esc_50": "held, large adaptation at lift-off"}}
+
+
+def e7(out: Path, workers: int, progress) -> dict[str, Any]:
+    results = _run_many({
+        "simplified net, gamma 50 (thesis settings)": _config("simplified_net", thesis=True, gamma=50.0),
+        "full net, gamma 50 (thesis settings)": _config("net_with_oranges", thesis=True, gamma=50.0),
+        "pendulum, gamma 50 (thesis settings)": _config("pendulum", thesis=True, gamma=50.0),
+        "full net, ours (defaults)": _config("net_with_oranges", thesis=False),
+    }, workers)
+    _series_figure(results, "E7: simplified and full net with oranges vs pendulum", out / "e7_nets.png")
+    rows = [_row(n, r) for n, r in results.items()]
+    (out / "table.md").write_text(_markdown(rows))
+    return {"rows": rows, "thesis": {"simplified_net": "held, less adaptation and lower final f_n than the pendulum"}}
+
+
+def e8(out: Path, workers: int, progress) -> dict[str, Any]:
+    results = _run_many({
+        "excitation, gamma 50 (thesis settings)": _config("pendulum", thesis=True, gamma=50.0, excite=True),
+        "no excitation, gamma 50 (thesis settings)": _config("pendulum", thesis=True, gamma=50.0),
+        "excitation, ours (defaults)": _config("pendulum", thesis=False, excite=True),
+    }, workers)
+    _series_figure(results, "E8: pendulum with excitation before transport", out / "e8_excitation.png", slip=True)
+    rows = [_row(n, r) for n, r in results.items()]
+    (out / "table.md").write_text(_markdown(rows))
+    return {"rows": rows, "thesis": {"excitation": "adaptation during the shake, lower final f_n than E6"}}
+
+
+EXPERIMENTS: dict[str, Callable[[Path, int, Any], dict[str, Any]]] = {
+    "E1": e1, "E2": e2, "E3": e3, "E4": e4, "E5": e5, "E6": e6, "E7": e7, "E8": e8,
+}
+
+
+def run_experiment(eid: str, out_root: Path, workers: int, progress=None) -> dict[str, Any]:
+    """Run one experiment; returns its summary (also written to ``summary.json``)."""
+    if eid not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {eid!r}; known: {', '.join(EXPERIMENTS)}")
+    out = out_root / eid
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    summary = EXPERIMENTS[eid](out, workers, progress)
+    summary["wall_time_s"] = time.perf_counter() - t0
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    import os
+
+    p = argparse.ArgumentParser(prog="python -m sim.experiments", description="Rerun the thesis' experiments E1-E8.")
+    p.add_argument("ids", nargs="+", help="experiment ids (E1 ... E8) or 'all'")
+    p.add_argument("--out", type=Path, default=Path("out/experiments"), help="output folder")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes")
+    args = p.parse_args(argv)
+    ids = list(EXPERIMENTS) if args.ids == ["all"] else [i.upper() for i in args.ids]
+    unknown = [i for i in ids if i not in EXPERIMENTS]
+    if unknown or args.workers < 1:
+        print(f"error: unknown experiment {unknown[0]!r}; known: {', '.join(EXPERIMENTS)}" if unknown
+              else "error: --workers must be at least 1", file=sys.stderr)
+        return 2
+    for eid in ids:
+        summary = run_experiment(eid, args.out, args.workers,
+                                 progress=lambda m: print(f"\r{m}", end="", file=sys.stderr, flush=True))
+        print(f"\n{eid}: done in {summary['wall_time_s']:.1f} s -> {args.out / eid}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
