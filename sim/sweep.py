@@ -51,6 +51,7 @@ import math
 import multiprocessing
 import os
 import signal
+import threading
 import time
 import tomllib
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
@@ -153,7 +154,7 @@ def _check_value(name: str, value: Any) -> Any:
     raises ValueError (without context) if its type or value is wrong."""
     kind = PARAMETERS[name]
     optional = "None" in kind
-    if optional and isinstance(value, str) and value.lower() == "none":
+    if optional and (value is None or (isinstance(value, str) and value.lower() == "none")):
         return None
     if "float" in kind:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -330,8 +331,7 @@ def sweep_from_mapping(
         check_name(pname, "base")
         if isinstance(value, (list, Mapping)):
             raise fail(f"parameter {pname!r} in [base] must be a single value, got {value!r} (lists go in [grid])")
-        checked(pname, value, "base")
-        fixed[pname] = value
+        fixed[pname] = checked(pname, value, "base")
     axes: list[tuple[tuple[str, ...], list[tuple[Any, ...]]]] = []
     for pname, values in grid.items():
         check_name(pname, "grid")
@@ -339,31 +339,27 @@ def sweep_from_mapping(
             raise fail(f"parameter {pname!r} in [grid] must be a list of values, got {values!r}")
         if not values:
             raise fail(f"parameter {pname!r} in [grid] has an empty list")
-        for v in values:
-            checked(pname, v, "grid")
-        axes.append(((pname,), [(v,) for v in values]))
+        axes.append(((pname,), [(checked(pname, v, "grid"),) for v in values]))
     for i, group in enumerate(zips):
         section = f"zip {i + 1}"
         if not group:
             raise fail(f"[[zip]] group {i + 1} is empty")
-        lengths = set()
+        columns = {}
         for pname, values in group.items():
             check_name(pname, section)
             if not isinstance(values, list) or not values:
                 raise fail(f"parameter {pname!r} in [{section}] must be a non-empty list, got {values!r}")
-            for v in values:
-                checked(pname, v, section)
-            lengths.add(len(values))
+            columns[pname] = [checked(pname, v, section) for v in values]
+        lengths = sorted({len(v) for v in columns.values()})
         if len(lengths) != 1:
-            raise fail(f"the lists of [[zip]] group {i + 1} differ in length: {sorted(lengths)}")
-        names = tuple(group)
-        axes.append((names, list(zip(*(group[n] for n in names)))))
+            raise fail(f"the lists of [[zip]] group {i + 1} differ in length: {lengths}")
+        axes.append((tuple(columns), list(zip(*columns.values()))))
     if not axes:
         raise fail("empty grid: give at least one list in [grid] or [[zip]]")
 
     runs: list[SweepRun] = []
     keys: set[str] = set()
-    for point in itertools.product(*(values for _, values in axes)):
+    for number, point in enumerate(itertools.product(*(values for _, values in axes)), 1):
         params = dict(fixed)
         varied = {}
         for (names, _), vals in zip(axes, point):
@@ -374,7 +370,7 @@ def sweep_from_mapping(
         except ValueError as err:
             label = ", ".join(f"{k}={v!r}" for k, v in varied.items())
             msg = str(err).splitlines()[0] if str(err) else type(err).__name__
-            raise fail(f"run {len(runs) + 1} ({label}): {msg}") from None
+            raise fail(f"run {number} ({label}): {msg}") from None
         key = run_key(config)
         if key in keys:
             continue  # the same configuration twice (e.g. a value equal to a default)
@@ -489,7 +485,19 @@ class _Appender:
 # ---------------------------------------------------------------- execution
 
 
-def _pool(workers: int, start_method: str) -> ProcessPoolExecutor:
+def _start_method(requested: str | None) -> str:
+    """'fork' when it is safe (POSIX, this process has no other thread: forking a threaded
+    process can deadlock), else 'forkserver' (POSIX) or 'spawn'."""
+    if requested not in (None, "auto"):
+        return requested
+    methods = multiprocessing.get_all_start_methods()
+    if "fork" in methods and threading.active_count() == 1:
+        return "fork"
+    return "forkserver" if "forkserver" in methods else "spawn"
+
+
+def _pool(workers: int, start_method: str | None) -> ProcessPoolExecutor:
+    start_method = _start_method(start_method)
     ctx = multiprocessing.get_context(start_method)
     if start_method == "forkserver":
         ctx.set_forkserver_preload(["sim.sweep"])
@@ -510,7 +518,7 @@ def run_sweep(
     *,
     workers: int | None = None,
     dask: Any = None,
-    start_method: str = "forkserver",
+    start_method: str | None = None,
     retry_failed: bool = False,
     progress: Callable[[int, int, float, dict[str, Any]], None] | None = None,
 ) -> SweepSummary:
@@ -523,7 +531,9 @@ def run_sweep(
     workers: worker processes (default ``os.cpu_count()``); 1 runs in this process.
     dask: a Dask scheduler address (``"tcp://host:8786"``) or a ``distributed.Client``:
         run there instead (its workers must import ``sim``; one thread per worker).
-    start_method: multiprocessing start method of the pool.
+    start_method: multiprocessing start method of the pool (default: 'fork' if this
+        process has a single thread, else 'forkserver'; each run connects its own pybullet
+        client in its worker).
     retry_failed: run again the runs recorded as failed.
     progress: called after each finished run with (finished, to_run, elapsed [s], record).
 
@@ -589,7 +599,7 @@ def _collect(executor: Executor, sweep: Sweep, runs: Sequence[SweepRun], record)
     return lost
 
 
-def _run_pool(workers: int, start_method: str, sweep: Sweep, pending: Sequence[SweepRun], record) -> None:
+def _run_pool(workers: int, start_method: str | None, sweep: Sweep, pending: Sequence[SweepRun], record) -> None:
     runs = list(pending)
     for attempt in range(_FAILED_POOL_LIMIT + 1):
         pool = _pool(workers, start_method)

@@ -8,7 +8,6 @@ SIGTERM; every finished run stays in the results file, rerun to resume).
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 from pathlib import Path
@@ -34,6 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="results file (JSONL; default out/sweep-<name>.jsonl); an existing one is resumed")
     p.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs; 1 runs in this process)")
     p.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler (e.g. tcp://10.0.0.5:8786)")
+    p.add_argument("--start-method", choices=("auto", "fork", "forkserver", "spawn"), default="auto",
+                   help="how worker processes start (default auto: fork unless this process has threads)")
     p.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
     p.add_argument("--dry-run", action="store_true", help="validate and count the runs, run nothing")
     p.add_argument("--table", type=int, nargs="?", const=10, metavar="N",
@@ -114,7 +115,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     bar = None if args.quiet else ProgressBar()
     previous = signal.signal(signal.SIGTERM, _sigterm)
     try:
-        summary = run_sweep(sweep, out, workers=args.workers, dask=args.dask, progress=bar)
+        summary = run_sweep(sweep, out, workers=args.workers, dask=args.dask, start_method=args.start_method,
+                            retry_failed=args.retry_failed, progress=bar)
     except SweepInterrupted as exc:
         if bar is not None:
             bar.end()

@@ -56,8 +56,12 @@ def test_definitions(short_run):
     assert m["steps"] == short_run.steps and m["sim_time_s"] == short_run.sim_time_s
     assert m["real_time_factor"] == pytest.approx(short_run.sim_time_s / short_run.wall_time_s, rel=1e-12)
     assert m["fn_ref_initial_n"] == 1.0
-    fn = s["fn_ref"][g]
-    assert m["fn_ref_peak_n"] == np.nanmax(fn)
+    # f_n,ref figures: what the controller chose, after the squeeze ramp (which starts from the
+    # force the closing fingers touched with, 3.3 N here)
+    after = g & (s["phase"] != PHASES.index("squeeze"))
+    assert np.nanmax(s["fn_ref"][g & ~after]) > 3.0
+    fn = s["fn_ref"][after]
+    assert m["fn_ref_peak_n"] == np.nanmax(fn) == 1.0
     assert m["fn_ref_final_n"] == fn[np.isfinite(fn)][-1] == 1.0  # constant force: no adaptation
     assert m["fn_measured_peak_n"] == np.nanmax(s["fn_meas"][g])
     gq = s["gqm"][g]
