@@ -333,3 +333,17 @@ def test_config_defaults_and_dt():
     assert cfg.constant_force_n is None and cfg.nominal == ObjectModel()
     assert cfg.dt_s == pytest.approx(1 / 2000, abs=1e-15)
     assert SlipFilterParams(cfg.slip_cutoff_hz, cfg.rate_hz).cutoff_hz == 250.0
+
+
+@pytest.mark.xfail(strict=True, raises=np.linalg.LinAlgError,
+                   reason="bug: a contact on a proximal pad leaves the distal joint out of the contact "
+                          "Jacobian; the 4x4 J is singular and np.linalg.solve raises")
+def test_proximal_pad_contact_gives_finite_torques(hand):
+    pads = [NO_CONTACT] * 4
+    pads[PAD_FRAMES.index("f1_proximal_pad")] = PadReading(1.0, (0.02, V0), True)
+    pads[PAD_FRAMES.index("f2_distal_pad")] = PadReading(1.0, (U0, V0), True)
+    m = Measurement(0.0, Q_GRASP, np.zeros(6), tuple(pads))
+    ctl = GraspController(hand)
+    assert ctl.start_grasp(m)
+    out = ctl.grasp(m, PALM, "move")
+    assert np.all(np.isfinite(out.tau_nm))
