@@ -1,0 +1,228 @@
+"""``python -m sim.pick``: exit codes (0 ran, 2 bad input, 3 diverged), one-line errors, JSON
+on stdout, plot and animation files, user product files.
+
+Most calls are in-process (``sim.pick.main(argv)``); two go through a subprocess for the real
+exit status and stderr. One full pick runs in the default suite (JSON + PNG + GIF at once).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+import sim.pick as pick
+from sim.animate import frame_indices
+from sim.metrics import run_metrics
+from sim.products import product_ids
+
+ROOT = Path(__file__).resolve().parents[1]
+JSON_KEYS = (
+    "product", "held", "lost_at_s", "sim_time_s", "wall_time_s", "real_time_factor",
+    "fn_ref_initial_n", "fn_ref_final_n", "fn_ref_peak_n", "fn_measured_peak_n",
+    "fn_min_static_n", "fn_min_kinetic_n", "fn_max_n", "excess_ratio", "gqm_mean", "gqm_min",
+    "slip_peak_m_s", "phases", "controller", "diverged",
+)
+BALL = """\
+[products.{pid}]
+kind = "ball"
+name = "{name}"
+description = "a user item"
+mass_kg = {mass}
+radius_m = {radius}
+stiffness_n_per_m = {k}
+damping_n_s_per_m = {d}
+gripper_friction = {{ mu_static = 1.0, mu_kinetic = 0.8 }}
+"""
+
+
+def ball_file(path: Path, pid: str = "my_ball", mass=0.3, radius=0.045, k=6874.0, d=67.8) -> Path:
+    path.write_text(BALL.format(pid=pid, name=pid.replace("_", " "), mass=mass, radius=radius, k=k, d=d))
+    return path
+
+
+def subprocess_pick(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in [env.get("PYTHONPATH")] if p])
+    return subprocess.run([sys.executable, "-m", "sim.pick", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=120)
+
+
+def assert_one_error_line(err: str, token: str) -> None:
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("error: ") and err.endswith("\n")
+    assert token in lines[0], lines[0]
+    assert "Traceback" not in err
+
+
+# ------------------------------------------------------------------ listing
+
+
+def test_list_products(capsys):
+    assert pick.main(["--list-products"]) == 0
+    out, err = capsys.readouterr()
+    ids = [line.split()[0] for line in out.splitlines()]
+    assert ids == list(product_ids()) and len(ids) == 14
+    assert err == ""
+
+
+def test_list_products_with_user_file(tmp_path, capsys):
+    f = ball_file(tmp_path / "mine.toml")
+    assert pick.main(["--list-products", "--product-file", str(f)]) == 0
+    ids = [line.split()[0] for line in capsys.readouterr().out.splitlines()]
+    assert ids == list(product_ids()) + ["my_ball"]
+
+
+# ------------------------------------------------------------------ bad input: exit 2, one line
+
+
+def _bad_inputs(tmp: Path) -> list[tuple[list[str], str]]:
+    bad_toml = tmp / "bad.toml"
+    bad_toml.write_text('[products.x]\nkind = "ball"\nmass_kg = = 1\n')
+    bad_item = ball_file(tmp / "neg.toml", mass=-0.1)
+    return [
+        (["--product", "no_such_item"], "unknown product 'no_such_item'"),
+        (["--gamma", "nan"], "--gamma"),
+        (["--gamma", "abc"], "--gamma"),
+        (["--kp", "-1"], "kp"),
+        (["--dt", "0.1"], "dt"),
+        (["--product-file", str(tmp / "missing.toml")], "missing.toml"),
+        (["--product-file", str(tmp)], "cannot read product file"),  # a directory: unreadable
+        (["--product-file", str(bad_toml)], "invalid TOML"),
+        (["--product-file", str(bad_item)], "mass_kg"),
+        (["--plot", str(tmp / "x.jpg")], "--plot"),
+        (["--animate", str(tmp / "x.avi")], "--animate"),
+        (["--fps", "0"], "--fps"),
+        (["--no-such-option"], "--no-such-option"),
+    ]
+
+
+@pytest.mark.parametrize("case", range(13))
+def test_bad_input_exit_2_one_line(case, tmp_path, capsys):
+    argv, token = _bad_inputs(tmp_path)[case]
+    assert pick.main(argv) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert_one_error_line(err, token)
+    assert not (tmp_path / "x.jpg").exists()
+
+
+def test_bad_input_subprocess(tmp_path):
+    proc = subprocess_pick("--product", "no_such_item", cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert_one_error_line(proc.stderr, "unknown product 'no_such_item'")
+
+
+# ------------------------------------------------------------------ diverged: exit 3
+
+
+def test_diverged_exit_3_subprocess(tmp_path):
+    """An absurdly soft user ball (30 N/m: a 2.45 N squeeze would sink 4 cm into it) trips the
+    divergence monitor (penetration beyond half the radius) at once; the file alone selects it."""
+    f = ball_file(tmp_path / "mush.toml", pid="mush", radius=0.05, k=30.0, d=1.0)
+    proc = subprocess_pick("--product-file", str(f), "--json", "-", cwd=tmp_path)
+    assert proc.returncode == 3, proc.stderr
+    m = json.loads(proc.stdout)
+    assert m["product"] == "mush" and m["diverged"] is True and m["held"] is False
+    assert "penetration" in m["diverged_reason"]
+    assert "Traceback" not in proc.stderr
+
+
+def test_exit_code_follows_diverged_flag(tmp_path, monkeypatch, capsys):
+    """The mapping alone: the same (real) result with the flag flipped."""
+    import dataclasses
+
+    f = ball_file(tmp_path / "mush.toml", pid="mush", radius=0.05, k=30.0, d=1.0)
+    real = pick.run(product_file=f)
+    assert real.diverged
+    monkeypatch.setattr(pick, "run", lambda **kw: real)
+    assert pick.main(["--quiet"]) == 3
+    monkeypatch.setattr(pick, "run", lambda **kw: dataclasses.replace(real, diverged=False, diverged_reason=None))
+    assert pick.main(["--quiet"]) == 0
+    capsys.readouterr()
+
+
+# ------------------------------------------------------------------ a full pick: JSON, PNG, GIF
+
+
+@pytest.fixture(scope="module")
+def full_cli(tmp_path_factory):
+    """``--json - --plot p.png --animate a.gif --fps 5`` on the nominal ball, in-process, with the
+    run's result captured by wrapping ``sim.pick.run``."""
+    tmp = tmp_path_factory.mktemp("pick")
+    captured = {}
+    real_run = pick.run
+
+    def spy(**kw):
+        captured["result"] = real_run(**kw)
+        return captured["result"]
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(pick, "run", spy)
+    import io
+    out, err = io.StringIO(), io.StringIO()
+    mp.setattr(sys, "stdout", out)
+    mp.setattr(sys, "stderr", err)
+    try:
+        code = pick.main(["--json", "-", "--plot", str(tmp / "p.png"), "--animate", str(tmp / "a.gif"),
+                          "--fps", "5"])
+    finally:
+        mp.undo()
+    return dict(code=code, out=out.getvalue(), err=err.getvalue(), result=captured["result"], tmp=tmp)
+
+
+def test_json_on_stdout(full_cli):
+    assert full_cli["code"] == 0
+    m = json.loads(full_cli["out"])  # stdout holds the JSON and nothing else
+    for key in JSON_KEYS:
+        assert key in m, key
+    assert m["product"] == "nominal_ball" and m["held"] is True and m["diverged"] is False
+    assert m["lost_at_s"] is None
+    assert m == json.loads(json.dumps(run_metrics(full_cli["result"])))
+    assert "error" not in full_cli["err"]
+
+
+def test_plot_png(full_cli):
+    p = full_cli["tmp"] / "p.png"
+    assert p.stat().st_size > 20_000
+    with Image.open(p) as im:
+        assert im.format == "PNG" and im.size[0] > 800
+        im.load()
+
+
+def test_animation_gif_frames(full_cli):
+    t = full_cli["result"].series["t"]
+    n = len(frame_indices(t, 5.0))
+    assert n == int((t[-1] - t[0]) * 5.0 + 1e-9) + 1 > 10
+    with Image.open(full_cli["tmp"] / "a.gif") as im:
+        assert im.format == "GIF" and im.n_frames == n
+
+
+@pytest.mark.slow
+def test_user_ball_runs_from_the_file_alone(tmp_path, capsys):
+    """One custom ball (0.3 kg, 45 mm) in a file: ``--product-file`` alone picks it."""
+    f = ball_file(tmp_path / "mine.toml")
+    out_json = tmp_path / "m.json"
+    assert pick.main(["--product-file", str(f), "--json", str(out_json)]) == 0
+    out, _ = capsys.readouterr()
+    m = json.loads(out_json.read_text())
+    assert m["product"] == "my_ball" and m["diverged"] is False
+    assert m["fn_min_static_n"] == pytest.approx(0.3 * 9.81 / 1.0, rel=1e-12)
+    assert m["held"] is True
+    assert "product        my_ball" in out and "HELD" in out  # the summary on stdout
+
+
+@pytest.mark.xfail(strict=True, reason="bug: at --fn-init 200 a finger's contact moves to its proximal pad, the "
+                   "4x4 hand Jacobian is singular, numpy's LinAlgError escapes run_scenario and the CLI "
+                   "reports it as bad input ('error: Singular matrix', exit 2)")
+def test_numerical_failure_is_not_bad_input(capsys):
+    code = pick.main(["--fn-init", "200", "--quiet"])
+    err = capsys.readouterr().err
+    assert code in (0, 3), err
