@@ -15,6 +15,7 @@ E5     ESC gamma in {10, 30, 50, 70, 90} from 2.45 N against f_n,max (Fig. 6-15 
 E6     pendulum: constant 3.82 N vs ESC gamma 50 (Fig. 6-18)
 E7     simplified net and the full net with oranges, gamma 50 (Fig. 6-20)
 E8     pendulum with excitation, gamma 50 (Fig. 6-22)
+INV    every product with our default settings and with the thesis' (held, peak f_n,ref, excess)
 =====  =====================================================================================
 
 The thesis runs use the thesis' settings (``sim.pick.THESIS_SETTINGS``: gamma 50, Kp 100,
@@ -336,8 +337,30 @@ def e8(out: Path, workers: int, progress) -> dict[str, Any]:
     return {"rows": rows, "thesis": {"excitation": "adaptation during the shake, lower final f_n than E6"}}
 
 
+def inventory(out: Path, workers: int, progress) -> dict[str, Any]:
+    """Every product of the inventory with the default settings (issue 4's 'Must show'), and
+    with the thesis' settings for comparison."""
+    from sim.products import product_ids
+
+    configs = {}
+    for pid in product_ids():
+        configs[f"{pid} | defaults"] = _config(pid, thesis=False)
+        configs[f"{pid} | thesis"] = _config(pid, thesis=True, gamma=50.0)
+    results = _run_many(configs, workers)
+    rows = []
+    for name, r in results.items():
+        row = _row(name, r)
+        pid, settings = name.split(" | ")
+        row = {"product": pid, "settings": settings, **{k: v for k, v in row.items() if k != "run"}}
+        m = run_metrics(r)
+        row["fn_min_kinetic_n"] = m["fn_min_kinetic_n"]
+        rows.append(row)
+    (out / "table.md").write_text(_markdown(rows))
+    return {"rows": rows}
+
+
 EXPERIMENTS: dict[str, Callable[[Path, int, Any], dict[str, Any]]] = {
-    "E1": e1, "E2": e2, "E3": e3, "E4": e4, "E5": e5, "E6": e6, "E7": e7, "E8": e8,
+    "E1": e1, "E2": e2, "E3": e3, "E4": e4, "E5": e5, "E6": e6, "E7": e7, "E8": e8, "INV": inventory,
 }
 
 
