@@ -68,6 +68,9 @@ class ControllerConfig:
     close_speed_rad_s: closing speed of the proximal joints [rad/s].
     close_kp, close_kd: joint PD of the closing motion [N m/rad], [N m s/rad]
         (``kd dt / I_distal`` must stay well below 1: 0.06 gives 0.2 at 2 kHz).
+    load_mass_always: let the mass estimate integrate during the load mode even while the
+        pads slip. Measured: holds the 0.5 kg ball (peak f_n,ref 7.6 N < its f_n,max 11.5 N)
+        but raises the nominal ball's peak to 6.5 N (> 5.74 N); off by default.
     """
 
     kp: float = 100.0
@@ -87,6 +90,7 @@ class ControllerConfig:
     close_speed_rad_s: float = 0.6
     close_kp: float = 8.0
     close_kd: float = 0.06
+    load_mass_always: bool = False
 
     def __post_init__(self) -> None:
         CTGains(self.kp, self.kd)
@@ -289,7 +293,10 @@ class GraspController:
             if c.constant_force_n is None:
                 gamma = c.gamma_load if (mode == "load" and probing) else None
                 self.esc.update(filt[0], filt[1], dt, max_grip_force(res, fn_ref, self._effort), gamma=gamma)
-            if not self.slipping:
+            if mode == "load" and c.load_mass_always:
+                self.mass.rate = c.mass_rate_load
+                self.mass.update(res.error[1], dt)
+            elif not self.slipping:
                 # the pose error tells the weight only while the item sits still on the pads
                 self.mass.rate = c.mass_rate_load if mode == "load" else c.mass_rate
                 self.mass.update(res.error[1], dt)
