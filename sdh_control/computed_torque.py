@@ -47,6 +47,15 @@ def _positive_finite(value: float, name: str) -> None:
         raise ValueError(f"{name} must be positive and finite, got {value!r}")
 
 
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x = b``; least squares (minimum norm) when ``a`` is singular, e.g. a contact on a
+    proximal pad, whose point has no distal-joint column in the hand Jacobian."""
+    try:
+        return np.linalg.solve(a, b)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(a, b, rcond=None)[0]
+
+
 def wrap_angle(a: float) -> float:
     """Angle wrapped to [-pi, pi) [rad]."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
@@ -187,7 +196,7 @@ def _fgc_finger_accelerations(
         a_rel = a_obj_point - model.point_drift(c.pad, kin.points[i])
         rhs[2 * i : 2 * i + 2] = kin.rotations[i][:, :2].T @ a_rel
     rhs -= kin.J_carriage @ carriage_acc
-    return np.linalg.solve(kin.J, rhs)
+    return _solve(kin.J, rhs)
 
 
 class ComputedTorque:
@@ -284,7 +293,7 @@ class ComputedTorque:
             m = float(object_mass_kg)
             inertia = obj.inertia_kg_m2 * m / obj.mass_kg
             w_o = np.array([m * acc_cmd[0], m * (acc_cmd[1] - model.gravity_world[2]), inertia * acc_cmd[2]])
-        f_fingers = np.linalg.solve(kin.J.T, tau_g)
+        f_fingers = _solve(kin.J.T, tau_g)
         wrench = kin.G @ f_fingers + w_o
         g_pinv = kin.G_pinv
         f_int = grip_internal_force(kin, fn_ref_n)

@@ -94,7 +94,15 @@ class ControllerConfig:
 
     def __post_init__(self) -> None:
         CTGains(self.kp, self.kd)
-        ESCParams(self.gamma, self.fn_init_n)
+        _nonneg(self.gamma, "gamma")
+        _pos(self.fn_init_n, "fn_init_n")
+        _pos(self.rate_hz, "rate_hz")
+        _pos(self.slip_cutoff_hz, "slip_cutoff_hz")
+        if self.slip_cutoff_hz >= 0.5 * self.rate_hz:
+            raise ValueError(
+                f"slip_cutoff_hz ({self.slip_cutoff_hz:g} Hz) must be below the Nyquist frequency "
+                f"of the control rate ({0.5 * self.rate_hz:g} Hz at rate_hz {self.rate_hz:g})"
+            )
         if self.constant_force_n is not None:
             _pos(self.constant_force_n, "constant_force_n")
         for name in ("gamma_load", "mass_rate", "mass_rate_load", "close_kd"):

@@ -49,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the thesis' settings: gamma 50, Kp 100, Kd 500, no load phase, no mass estimate")
     p.add_argument("--mu-static", type=float, help="gripper-item static friction (default the product's)")
     p.add_argument("--mu-kinetic", type=float, help="gripper-item kinetic friction (default the product's)")
-    p.add_argument("--dt", type=float, default=0.0005, help="time step [s], 0.0001..0.005 (default 0.0005)")
+    p.add_argument("--dt", type=float, default=0.0005, help="time step [s], 0.0001 to below 0.002 with the 250 Hz slip filter (default 0.0005)")
     p.add_argument("--ground-truth", action="store_true", help="feed the true item position to the controller (comparison only)")
     p.add_argument("--json", metavar="PATH|-", help="write the metrics as JSON ('-' for stdout)")
     p.add_argument("--plot", type=Path, metavar="PATH", help="write a PNG of the run")

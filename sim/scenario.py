@@ -102,6 +102,11 @@ class ScenarioConfig:
         if not isinstance(self.controller, ControllerConfig):
             raise ValueError("controller must be a ControllerConfig")
         rate = 1.0 / self.dt_s
+        if self.controller.slip_cutoff_hz >= 0.5 * rate:
+            raise ValueError(
+                f"dt_s = {self.dt_s:g} s puts the {self.controller.slip_cutoff_hz:g} Hz slip cut-off at or above "
+                f"the Nyquist frequency; use dt_s < {0.5 / self.controller.slip_cutoff_hz:g} s"
+            )
         if self.controller.rate_hz != rate:
             object.__setattr__(self, "controller", dataclasses.replace(self.controller, rate_hz=rate))
         for name in ("mu_static", "mu_kinetic"):
@@ -295,10 +300,14 @@ def _run(
             if config.ground_truth_estimate:
                 c = item.grip_centre(world)
                 true_pose = np.array([c[0], c[2]])
-            out = ctl.grasp(
-                meas, setpoint, mode, ramp=(t - t_phase) / (0.5 * config.squeeze_s),
-                probing=t < lift_end, true_pose=true_pose,
-            )
+            try:
+                out = ctl.grasp(
+                    meas, setpoint, mode, ramp=(t - t_phase) / (0.5 * config.squeeze_s),
+                    probing=t < lift_end, true_pose=true_pose,
+                )
+            except (np.linalg.LinAlgError, FloatingPointError) as exc:
+                diverged_reason = f"controller failed at t = {t:.4f} s: {exc}"
+                break
         tau = out.tau_nm
         c3 = clock()
         world.set_finger_torques(tau)

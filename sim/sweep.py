@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import functools
 import hashlib
 import itertools
 import json
@@ -90,7 +89,7 @@ assert not set(_SCENARIO_FIELDS) & set(_CONTROLLER_FIELDS)
 
 _TOP_KEYS = ("sweep", "base", "grid", "zip")
 _SWEEP_KEYS = ("name", "description", "samples")
-_FAILED_POOL_LIMIT = 3  # a process pool may break this often (a worker died) before giving up
+_FAILED_POOL_LIMIT = 3  # pools broken with no started run to blame before each run goes alone
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -152,8 +151,8 @@ class SweepSummary:
 def _check_value(name: str, value: Any) -> Any:
     """``value`` for parameter ``name`` in canonical form (ints of float fields as floats);
     raises ValueError (without context) if its type or value is wrong."""
-    kind = PARAMETERS[name]
-    optional = "None" in kind
+    kind = PARAMETERS[name].replace(" | None", "").replace("None | ", "")
+    optional = kind != PARAMETERS[name]
     if optional and (value is None or (isinstance(value, str) and value.lower() == "none")):
         return None
     if "float" in kind:
@@ -178,17 +177,15 @@ def _check_value(name: str, value: Any) -> Any:
     raise ValueError(f"has unsupported type {kind}")  # pragma: no cover
 
 
-@functools.lru_cache(maxsize=32)
-def _product_file(path: str) -> dict[str, Product]:
-    return load_product_file(path)
-
-
-def _product(params: Mapping[str, Any], base_dir: Path) -> Product:
+def _product(params: Mapping[str, Any], base_dir: Path, files: dict[str, dict[str, Product]]) -> Product:
     pid = params.get("product")
     pfile = params.get("product_file")
     if pfile is None:
         return get_product("nominal_ball" if pid is None else pid)
-    user = _product_file(str((base_dir / pfile).resolve()))
+    path = str((base_dir / pfile).resolve())
+    if path not in files:
+        files[path] = load_product_file(path)
+    user = files[path]
     if pid is None:
         if len(user) != 1:
             raise ValueError(f"product_file {pfile!r} defines {len(user)} products; name one with 'product'")
@@ -198,7 +195,9 @@ def _product(params: Mapping[str, Any], base_dir: Path) -> Product:
     return get_product(pid, inventory)
 
 
-def build_config(params: Mapping[str, Any], *, base_dir: str | Path = ".") -> ScenarioConfig:
+def build_config(
+    params: Mapping[str, Any], *, base_dir: str | Path = ".", _files: dict[str, dict[str, Product]] | None = None
+) -> ScenarioConfig:
     """The validated :class:`ScenarioConfig` of one run's parameters (names as in
     :data:`PARAMETERS`; ``product_file`` relative to ``base_dir``). Raises ValueError."""
     for name in params:
@@ -213,7 +212,7 @@ def build_config(params: Mapping[str, Any], *, base_dir: str | Path = ".") -> Sc
             ctl[name] = v
         elif name in _SCENARIO_FIELDS:
             scen[name] = v
-    product = _product(values, Path(base_dir))
+    product = _product(values, Path(base_dir), {} if _files is None else _files)
     return ScenarioConfig(product=product, controller=ControllerConfig(**ctl), **scen)
 
 
@@ -359,6 +358,7 @@ def sweep_from_mapping(
 
     runs: list[SweepRun] = []
     keys: set[str] = set()
+    files: dict[str, dict[str, Product]] = {}  # product files, read once per sweep
     for number, point in enumerate(itertools.product(*(values for _, values in axes)), 1):
         params = dict(fixed)
         varied = {}
@@ -366,7 +366,7 @@ def sweep_from_mapping(
             varied.update(zip(names, vals))
         params.update(varied)
         try:
-            config = build_config(params, base_dir=base_dir)
+            config = build_config(params, base_dir=base_dir, _files=files)
         except ValueError as err:
             label = ", ".join(f"{k}={v!r}" for k, v in varied.items())
             msg = str(err).splitlines()[0] if str(err) else type(err).__name__
@@ -425,9 +425,22 @@ def _failed(exc: BaseException) -> dict[str, Any]:
             "grasped_s": 0.0, "t_series": [], "gqm_series": []}
 
 
-def _worker_init() -> None:
+_STARTED: Any = None  # in a pool worker: the queue on which it announces each run it starts
+
+
+def _worker_init(started: Any = None) -> None:
     """Pool workers leave Ctrl-C to the parent, which stops them."""
+    global _STARTED
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _STARTED = started
+
+
+def _execute_announced(key: str, config: ScenarioConfig, samples: int) -> dict[str, Any]:
+    """:func:`_execute` in a pool worker, first telling the parent which run it starts (so
+    that a worker killed by a crash in C code can be traced to its run)."""
+    if _STARTED is not None:
+        _STARTED.put(key)
+    return _execute(config, samples)
 
 
 # ---------------------------------------------------------------- the results file
@@ -463,23 +476,30 @@ def load_results(path: str | Path) -> list[dict[str, Any]]:
 
 
 class _Appender:
-    """Appends one JSON line per record, flushed and fsynced at once."""
+    """Appends one JSON line per record, flushed and fsynced at once; opens the file at the
+    first record (dropping a partial last line left by a killed run)."""
 
     def __init__(self, path: Path, valid_bytes: int) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o644)
-        os.ftruncate(self.fd, valid_bytes)  # drop a partial last line
-        os.lseek(self.fd, 0, os.SEEK_END)
+        self.path = path
+        self.valid_bytes = valid_bytes
+        self.fd: int | None = None
 
     def write(self, record: dict[str, Any]) -> None:
         data = (json.dumps(record, allow_nan=False, separators=(",", ":")) + "\n").encode()
+        if self.fd is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.fd = os.open(self.path, os.O_WRONLY | os.O_CREAT, 0o644)
+            os.ftruncate(self.fd, self.valid_bytes)
+            os.lseek(self.fd, 0, os.SEEK_END)
         view = memoryview(data)
         while view:
             view = view[os.write(self.fd, view):]
         os.fsync(self.fd)
 
     def close(self) -> None:
-        os.close(self.fd)
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
 
 
 # ---------------------------------------------------------------- execution
@@ -494,14 +514,6 @@ def _start_method(requested: str | None) -> str:
     if "fork" in methods and threading.active_count() == 1:
         return "fork"
     return "forkserver" if "forkserver" in methods else "spawn"
-
-
-def _pool(workers: int, start_method: str | None) -> ProcessPoolExecutor:
-    start_method = _start_method(start_method)
-    ctx = multiprocessing.get_context(start_method)
-    if start_method == "forkserver":
-        ctx.set_forkserver_preload(["sim.sweep"])
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
 
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
@@ -541,7 +553,12 @@ def run_sweep(
     """
     t0 = time.perf_counter()
     out = Path(out)
+    if out.is_dir():
+        raise ValueError(f"results file {out} is a directory")
     existing, valid = _scan(out)
+    folder = next((p for p in (out.parent, *out.parent.parents) if p.exists()), Path("."))
+    if not os.access(out if out.exists() else folder, os.W_OK):
+        raise ValueError(f"results file {out} is not writable")
     have = {r["key"]: r for r in existing}
     done_keys = {k for k, r in have.items() if not (retry_failed and r.get("status") == "failed")}
     pending = [r for r in sweep.runs if r.key not in done_keys]
@@ -572,7 +589,7 @@ def run_sweep(
             for run in pending:
                 record(run, _execute(run.config, sweep.samples))
         else:
-            _run_pool(min(workers or os.cpu_count() or 1, len(pending)), start_method, sweep, pending, record)
+            _run_pool(workers or os.cpu_count() or 1, start_method, sweep, pending, record)
     except KeyboardInterrupt:
         raise SweepInterrupted(summary()) from None
     finally:
@@ -580,13 +597,16 @@ def run_sweep(
     return summary()
 
 
-def _collect(executor: Executor, sweep: Sweep, runs: Sequence[SweepRun], record) -> list[SweepRun]:
-    """Submit ``runs``, record each as it finishes; returns the runs lost to a broken pool."""
-    futures: dict[Future, SweepRun] = {executor.submit(_execute, r.config, sweep.samples): r for r in runs}
+def _collect(executor: Executor, submit, runs: Sequence[SweepRun], record, poll=None) -> list[SweepRun]:
+    """Submit ``runs`` (``submit(executor, run)``), record each as it finishes; returns the
+    runs lost to a broken pool. ``poll`` is called after every wait."""
+    futures: dict[Future, SweepRun] = {submit(executor, r): r for r in runs}
     waiting = set(futures)
     lost: list[SweepRun] = []
     while waiting:
         finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
+        if poll is not None:
+            poll()
         for fut in sorted(finished, key=lambda f: futures[f].index):
             try:
                 result = fut.result()
@@ -599,20 +619,50 @@ def _collect(executor: Executor, sweep: Sweep, runs: Sequence[SweepRun], record)
     return lost
 
 
+def _pool_round(workers: int, method: str, sweep: Sweep, runs: Sequence[SweepRun], record) -> tuple[list[SweepRun], set[str]]:
+    """One process pool over ``runs``: the runs lost if it broke, and the keys of the runs
+    its workers had started."""
+    ctx = multiprocessing.get_context(method)
+    if method == "forkserver":
+        ctx.set_forkserver_preload(["sim.sweep"])
+    started_q = ctx.SimpleQueue()  # unbuffered: a message survives its sender's crash
+    started: set[str] = set()
+
+    def drain() -> None:
+        while not started_q.empty():
+            started.add(started_q.get())
+
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init, initargs=(started_q,))
+    try:
+        lost = _collect(pool, lambda ex, r: ex.submit(_execute_announced, r.key, r.config, sweep.samples),
+                        runs, record, drain)
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+    drain()
+    started_q.close()
+    return lost, started
+
+
 def _run_pool(workers: int, start_method: str | None, sweep: Sweep, pending: Sequence[SweepRun], record) -> None:
+    """Run in process pools. A worker that dies (a crash in C code, a kill) breaks its pool:
+    the runs it had started are then run again alone, and one that kills its worker again
+    is recorded as failed; the other unfinished runs go to a fresh pool."""
+    method = _start_method(start_method)
     runs = list(pending)
-    for attempt in range(_FAILED_POOL_LIMIT + 1):
-        pool = _pool(workers, start_method)
-        try:
-            runs = _collect(pool, sweep, runs, record)
-        except BaseException:
-            _stop_pool(pool)
-            raise
-        pool.shutdown(wait=True)
+    for attempt in itertools.count(1):
+        lost, started = _pool_round(min(workers, len(runs)), method, sweep, runs, record)
+        if not lost:
+            return
+        suspects = [r for r in lost if r.key in started] or (lost if attempt >= _FAILED_POOL_LIMIT else [])
+        for run in suspects:
+            if _pool_round(1, method, sweep, [run], record)[0]:
+                record(run, _failed(RuntimeError("the worker process died running it (a crash or a kill)")))
+        blamed = {r.key for r in suspects}
+        runs = [r for r in lost if r.key not in blamed]
         if not runs:
             return
-    for run in runs:  # the pool kept breaking: a run kills its worker (e.g. a crash in pybullet)
-        record(run, _failed(RuntimeError(f"worker process died ({_FAILED_POOL_LIMIT + 1} pools broke)")))
 
 
 def _run_dask(dask: Any, sweep: Sweep, pending: Sequence[SweepRun], record) -> None:
@@ -624,7 +674,7 @@ def _run_dask(dask: Any, sweep: Sweep, pending: Sequence[SweepRun], record) -> N
     client = distributed.Client(dask) if own else dask
     executor = client.get_executor(pure=False)
     try:
-        _collect(executor, sweep, pending, record)
+        _collect(executor, lambda ex, r: ex.submit(_execute, r.config, sweep.samples), pending, record)
     finally:
         executor.shutdown(wait=False)  # cancels whatever is still queued
         if own:

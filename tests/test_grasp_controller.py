@@ -335,10 +335,9 @@ def test_config_defaults_and_dt():
     assert SlipFilterParams(cfg.slip_cutoff_hz, cfg.rate_hz).cutoff_hz == 250.0
 
 
-@pytest.mark.xfail(strict=True, raises=np.linalg.LinAlgError,
-                   reason="bug: a contact on a proximal pad leaves the distal joint out of the contact "
-                          "Jacobian; the 4x4 J is singular and np.linalg.solve raises")
 def test_proximal_pad_contact_gives_finite_torques(hand):
+    """A contact on a proximal pad leaves the distal joint out of the contact Jacobian (J
+    singular): the law falls back to least squares and stays finite."""
     pads = [NO_CONTACT] * 4
     pads[PAD_FRAMES.index("f1_proximal_pad")] = PadReading(1.0, (0.02, V0), True)
     pads[PAD_FRAMES.index("f2_distal_pad")] = PadReading(1.0, (U0, V0), True)

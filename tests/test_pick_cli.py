@@ -219,9 +219,6 @@ def test_user_ball_runs_from_the_file_alone(tmp_path, capsys):
     assert "product        my_ball" in out and "HELD" in out  # the summary on stdout
 
 
-@pytest.mark.xfail(strict=True, reason="bug: at --fn-init 200 a finger's contact moves to its proximal pad, the "
-                   "4x4 hand Jacobian is singular, numpy's LinAlgError escapes run_scenario and the CLI "
-                   "reports it as bad input ('error: Singular matrix', exit 2)")
 def test_numerical_failure_is_not_bad_input(capsys):
     code = pick.main(["--fn-init", "200", "--quiet"])
     err = capsys.readouterr().err
