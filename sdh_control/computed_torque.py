@@ -28,6 +28,7 @@ import numpy as np
 
 from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics, perp
 from sdh_control.model import HandModel, PadPoint
+from sdh_control.validation import require_positive
 
 __all__ = [
     "ObjectModel",
@@ -40,11 +41,6 @@ __all__ = [
     "grip_internal_force",
     "max_grip_force",
 ]
-
-
-def _positive_finite(value: float, name: str) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
 
 
 def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -78,11 +74,11 @@ class ObjectModel:
     inertia_kg_m2: float | None = None
 
     def __post_init__(self) -> None:
-        _positive_finite(self.mass_kg, "mass_kg")
-        _positive_finite(self.radius_m, "radius_m")
+        require_positive(self.mass_kg, "mass_kg")
+        require_positive(self.radius_m, "radius_m")
         if self.inertia_kg_m2 is None:
             object.__setattr__(self, "inertia_kg_m2", 0.4 * self.mass_kg * self.radius_m**2)
-        _positive_finite(self.inertia_kg_m2, "inertia_kg_m2")
+        require_positive(self.inertia_kg_m2, "inertia_kg_m2")
 
     @property
     def mass_matrix(self) -> np.ndarray:

@@ -33,20 +33,11 @@ from sdh_control.extremum_seeking import ESCParams, ExtremumSeeking
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel
 from sdh_control.tactile import SlipFilter, SlipFilterParams
+from sdh_control.validation import require_nonnegative, require_positive
 
 __all__ = ["ControllerConfig", "ControlOutput", "GraspController", "GRASP_MODES"]
 
 GRASP_MODES = ("squeeze", "load", "move")
-
-
-def _nonneg(value: float, name: str) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be finite and non-negative, got {value!r}")
-
-
-def _pos(value: float, name: str) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -94,21 +85,21 @@ class ControllerConfig:
 
     def __post_init__(self) -> None:
         CTGains(self.kp, self.kd)
-        _nonneg(self.gamma, "gamma")
-        _pos(self.fn_init_n, "fn_init_n")
-        _pos(self.rate_hz, "rate_hz")
-        _pos(self.slip_cutoff_hz, "slip_cutoff_hz")
+        require_nonnegative(self.gamma, "gamma")
+        require_positive(self.fn_init_n, "fn_init_n")
+        require_positive(self.rate_hz, "rate_hz")
+        require_positive(self.slip_cutoff_hz, "slip_cutoff_hz")
         if self.slip_cutoff_hz >= 0.5 * self.rate_hz:
             raise ValueError(
                 f"slip_cutoff_hz ({self.slip_cutoff_hz:g} Hz) must be below the Nyquist frequency "
                 f"of the control rate ({0.5 * self.rate_hz:g} Hz at rate_hz {self.rate_hz:g})"
             )
         if self.constant_force_n is not None:
-            _pos(self.constant_force_n, "constant_force_n")
+            require_positive(self.constant_force_n, "constant_force_n")
         for name in ("gamma_load", "mass_rate", "mass_rate_load", "close_kd"):
-            _nonneg(getattr(self, name), name)
+            require_nonnegative(getattr(self, name), name)
         for name in ("slip_on_m_s", "slip_off_m_s", "close_speed_rad_s", "close_kp"):
-            _pos(getattr(self, name), name)
+            require_positive(getattr(self, name), name)
         if self.slip_off_m_s >= self.slip_on_m_s:
             raise ValueError("slip_off_m_s must be below slip_on_m_s")
         SlipFilterParams(self.slip_cutoff_hz, self.rate_hz)

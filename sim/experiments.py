@@ -38,6 +38,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from sdh_control.grasp_controller import ControllerConfig
+from sim.cli import InputError, OneLineParser
 from sdh_control.tactile import SlipFilter, SlipFilterParams
 from sim.metrics import item_bounds, run_metrics
 from sim.pick import THESIS_SETTINGS
@@ -380,11 +381,15 @@ def run_experiment(eid: str, out_root: Path, workers: int, progress=None) -> dic
 def main(argv: Sequence[str] | None = None) -> int:
     import os
 
-    p = argparse.ArgumentParser(prog="python -m sim.experiments", description="Rerun the thesis' experiments E1-E8.")
+    p = OneLineParser(prog="python -m sim.experiments", description="Rerun the thesis' experiments E1-E8.")
     p.add_argument("ids", nargs="+", help="experiment ids (E1 ... E8) or 'all'")
     p.add_argument("--out", type=Path, default=Path("out/experiments"), help="output folder")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes")
-    args = p.parse_args(argv)
+    try:
+        args = p.parse_args(argv)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     ids = list(EXPERIMENTS) if args.ids == ["all"] else [i.upper() for i in args.ids]
     unknown = [i for i in ids if i not in EXPERIMENTS]
     if unknown or args.workers < 1:

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from sdh_control.grasp_controller import ControllerConfig
+from sim.cli import InputError, OneLineParser
 from sim.metrics import item_bounds, run_metrics
 from sim.products import Product, get_product, load_inventory, load_product_file
 from sim.scenario import RunResult, ScenarioConfig, run_scenario
@@ -24,17 +25,8 @@ __all__ = ["main", "run", "summary_text", "build_parser", "THESIS_SETTINGS"]
 THESIS_SETTINGS = dict(gamma=50.0, kp=100.0, kd=500.0, mass_rate=0.0, mass_rate_load=0.0)
 
 
-class InputError(ValueError):
-    """Bad command-line input (exit status 2)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
-        raise InputError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m sim.pick", description="Pick and place one item with the simulated SDH.")
+    p = OneLineParser(prog="python -m sim.pick", description="Pick and place one item with the simulated SDH.")
     p.add_argument("--product", default="nominal_ball", help="product id (default nominal_ball)")
     p.add_argument("--product-file", type=Path, help="TOML file with your own products")
     p.add_argument("--list-products", action="store_true", help="list the products and exit")

@@ -35,6 +35,7 @@ import numpy as np
 from sdh_control.extremum_seeking import plan_excitation
 from sdh_control.grasp_controller import ControllerConfig, GraspController
 from sdh_control.model import HandModel
+from sdh_control.validation import require_positive
 from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, synchronised_segment
 from sim.builders import Item, build_product, rest_centre_height
 from sim.friction import FrictionModel, FrictionSwitch
@@ -49,11 +50,6 @@ PHASES = ("settle", "close", "squeeze", "load", "excite", "transport", "hold")
 # Geometry of the planar SDH used to place the palm (sim side, as a vision system would)
 _A, _B, _C, _L2, _E = 0.02858, 0.098, 0.0865, 0.0685, 0.01283
 _DIST_PAD_START = 0.005
-
-
-def _positive(value: float, name: str) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -111,10 +107,10 @@ class ScenarioConfig:
             object.__setattr__(self, "controller", dataclasses.replace(self.controller, rate_hz=rate))
         for name in ("mu_static", "mu_kinetic"):
             if getattr(self, name) is not None:
-                _positive(getattr(self, name), name)
+                require_positive(getattr(self, name), name)
         for name in ("load_lift_m", "load_speed_m_s", "load_hold_s", "presettle_s", "settle_s", "close_timeout_s",
                      "squeeze_s", "hold_s", "loss_window_s"):
-            _positive(getattr(self, name), name)
+            require_positive(getattr(self, name), name)
         if not (isinstance(self.record_every, int) and self.record_every >= 1):
             raise ValueError(f"record_every must be a positive integer, got {self.record_every!r}")
 

@@ -13,22 +13,14 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence, TextIO
 
+from sim.cli import InputError, OneLineParser
 from sim.sweep import SweepInterrupted, gqm_table, load_results, load_sweep, run_sweep, shipped_sweeps
 
 __all__ = ["main", "build_parser", "ProgressBar"]
 
 
-class _InputError(ValueError):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
-        raise _InputError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m sim.sweep", description="Run a parameter sweep of the pick-and-place scenario.")
+    p = OneLineParser(prog="python -m sim.sweep", description="Run a parameter sweep of the pick-and-place scenario.")
     p.add_argument("sweep", nargs="?", help="sweep file (TOML) or the name of a shipped sweep (see --list)")
     p.add_argument("--out", type=Path, help="results file (JSONL; default out/sweep-<name>.jsonl); an existing one is resumed")
     p.add_argument("--workers", type=int, help="worker processes (default: the number of CPUs; 1 runs in this process)")
@@ -93,11 +85,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"{name:14s} {len(sweep.runs):4d} runs  {sweep.description}")
             return 0
         if args.sweep is None:
-            raise _InputError("give a sweep file or the name of a shipped sweep (see --list)")
+            raise InputError("give a sweep file or the name of a shipped sweep (see --list)")
         if args.workers is not None and args.workers < 1:
-            raise _InputError(f"--workers must be at least 1, got {args.workers}")
+            raise InputError(f"--workers must be at least 1, got {args.workers}")
         if args.table is not None and args.table < 1:
-            raise _InputError(f"--table must be at least 1, got {args.table}")
+            raise InputError(f"--table must be at least 1, got {args.table}")
         sweep = load_sweep(args.sweep)
         out = args.out if args.out is not None else Path("out") / f"sweep-{sweep.name}.jsonl"
         if args.dry_run:
@@ -107,7 +99,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 import distributed  # noqa: F401
             except ImportError:
-                raise _InputError("--dask needs the 'distributed' package (pip install distributed)") from None
+                raise InputError("--dask needs the 'distributed' package (pip install distributed)") from None
     except (ValueError, OSError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"error: {msg}", file=sys.stderr)

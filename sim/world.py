@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
+from sdh_control.validation import require_positive
 from sdh_control.model import CARRIAGE_JOINTS, FINGER_JOINTS, default_urdf_path
 
 __all__ = [
@@ -41,11 +42,6 @@ __all__ = [
 #: ``lateralFriction`` of the gripper links when the item side carries 1/GRIPPER_FRICTION of
 #: the pair coefficient; see :meth:`World.set_pair_friction`.
 GRIPPER_FRICTION = 1.0
-
-
-def _finite_positive(value: float, name: str) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -65,7 +61,7 @@ class BoxGeometry:
 
     def __post_init__(self) -> None:
         for name in ("length_m", "height_m", "depth_m", "wall_thickness_m"):
-            _finite_positive(getattr(self, name), name)
+            require_positive(getattr(self, name), name)
 
 
 @dataclass(frozen=True)
@@ -96,8 +92,8 @@ class WorldConfig:
             raise ValueError(f"solver_iterations must be a positive integer, got {self.solver_iterations!r}")
         if not math.isfinite(self.gravity_m_s2):
             raise ValueError(f"gravity_m_s2 must be finite, got {self.gravity_m_s2!r}")
-        _finite_positive(self.box_spacing_m, "box_spacing_m")
-        _finite_positive(self.floor_friction, "floor_friction")
+        require_positive(self.box_spacing_m, "box_spacing_m")
+        require_positive(self.floor_friction, "floor_friction")
 
 
 @dataclass(frozen=True)
@@ -353,14 +349,14 @@ class World:
         ks = np.broadcast_to(np.asarray(stiffness_n_per_m, dtype=float), (n,))
         ds = np.broadcast_to(np.asarray(damping_n_s_per_m, dtype=float), (n,))
         for i in range(n):
-            _finite_positive(float(radii_m[i]), "radius_m")
-            _finite_positive(float(masses_kg[i]), "mass_kg")
-            _finite_positive(float(ks[i]), "stiffness_n_per_m")
-            _finite_positive(float(ds[i]), "damping_n_s_per_m")
+            require_positive(float(radii_m[i]), "radius_m")
+            require_positive(float(masses_kg[i]), "mass_kg")
+            require_positive(float(ks[i]), "stiffness_n_per_m")
+            require_positive(float(ds[i]), "damping_n_s_per_m")
         for i, (parent, length) in enumerate(hinges, start=1):
             if not (0 <= parent < i):
                 raise ValueError(f"hinge of sphere {i}: parent must be an earlier sphere, got {parent}")
-            _finite_positive(float(length), "hinge length_m")
+            require_positive(float(length), "hinge length_m")
         cid = self.cid
         tiny = 1e-4
         col = [-1, -1]
