@@ -54,11 +54,14 @@ class ExtremumSeeking:
         gamma: float | None = None,
     ) -> float:
         """Advance by ``dt_s`` [s] with the filtered slips [m/s]; returns ``f_n,ref`` [N],
-        clamped at ``fn_limit_n`` (the hardware's largest achievable gripping force).
+        whose increase stops at ``fn_limit_n`` (the hardware's largest achievable gripping
+        force); the reference never decreases.
         ``gamma`` [N/m] overrides the gain for this step (e.g. a probing gain while lifting)."""
         g = self.params.gamma_n_per_m if gamma is None else gamma
         rate = g * (abs(eta1_f) + abs(eta2_f))
-        self.fn_ref_n = min(self.fn_ref_n + rate * dt_s, fn_limit_n)
+        # the hardware limit stops the increase; it never lowers the reference (a swinging load
+        # can use up the torque budget for a moment, and letting go then would drop the item)
+        self.fn_ref_n = max(self.fn_ref_n, min(self.fn_ref_n + rate * dt_s, fn_limit_n))
         return self.fn_ref_n
 
 

@@ -60,8 +60,11 @@ class ControllerConfig:
     close_kp, close_kd: joint PD of the closing motion [N m/rad], [N m s/rad]
         (``kd dt / I_distal`` must stay well below 1: 0.06 gives 0.2 at 2 kHz).
     load_mass_always: let the mass estimate integrate during the load mode even while the
-        pads slip. Measured: holds the 0.5 kg ball (peak f_n,ref 7.6 N < its f_n,max 11.5 N)
-        but raises the nominal ball's peak to 6.5 N (> 5.74 N); off by default.
+        pads slip (integral action on the height: the item leaves the floor once the fingers
+        carry its weight, whatever the nominal model says). With gamma_load and
+        mass_rate_load 150 it holds the 0.5 kg ball (peak f_n,ref 7.8 N < its f_n,max 11.5 N)
+        and keeps the nominal ball at 5.72 N (< 5.74 N); off, the nominal ball peaks at
+        4.1 N but the 0.5 kg ball is lost (docs/results.md).
     """
 
     kp: float = 100.0
@@ -69,9 +72,9 @@ class ControllerConfig:
     gamma: float = 70.0
     fn_init_n: float = 2.45
     constant_force_n: float | None = None
-    gamma_load: float = 300.0
+    gamma_load: float = 150.0
     mass_rate: float = 100.0
-    mass_rate_load: float = 300.0
+    mass_rate_load: float = 150.0
     slip_on_m_s: float = 0.005
     slip_off_m_s: float = 0.001
     slip_cutoff_hz: float = 250.0
@@ -81,7 +84,7 @@ class ControllerConfig:
     close_speed_rad_s: float = 0.6
     close_kp: float = 8.0
     close_kd: float = 0.06
-    load_mass_always: bool = False
+    load_mass_always: bool = True
 
     def __post_init__(self) -> None:
         CTGains(self.kp, self.kd)

@@ -235,9 +235,13 @@ def test_esc_clamped_by_torque_limits(hand):
     outs = _slide(ctl, 0.01, 60)
     last = outs[-1]
     assert last.fn_ref_n < 1e3
-    # at the clamp the gripping torques drive one joint to its limit (the clamp is computed
-    # from the previous tick's torques and the COPs keep moving: 1e-3)
-    assert np.max(np.abs(last.ct.tau_unsaturated_nm) / hand.limits.effort_nm) == pytest.approx(1.0, abs=1e-3)
+    # at the clamp the gripping torques drive one joint to its limit; the clamp is computed
+    # from the previous tick's torques, the COPs keep moving and the reference never
+    # decreases, so the demand may pass the limit a little (saturation clips it): -1e-3..+5e-3
+    ratio = np.max(np.abs(last.ct.tau_unsaturated_nm) / hand.limits.effort_nm)
+    assert 1.0 - 1e-3 <= ratio <= 1.0 + 5e-3
+    # the reference never went down
+    assert np.all(np.diff([o.fn_ref_n for o in outs]) >= 0.0)
     # and the reference stays there (within 1 %) while the slip goes on
     assert np.ptp([o.fn_ref_n for o in outs[-5:]]) < 0.01 * last.fn_ref_n
 
@@ -329,7 +333,7 @@ def test_bad_config_raises_naming_field(field, value, token):
 
 def test_config_defaults_and_dt():
     cfg = ControllerConfig()
-    assert (cfg.kp, cfg.kd, cfg.gamma, cfg.gamma_load, cfg.fn_init_n) == (100.0, 500.0, 70.0, 300.0, 2.45)
+    assert (cfg.kp, cfg.kd, cfg.gamma, cfg.gamma_load, cfg.fn_init_n) == (100.0, 500.0, 70.0, 150.0, 2.45)
     assert cfg.constant_force_n is None and cfg.nominal == ObjectModel()
     assert cfg.dt_s == pytest.approx(1 / 2000, abs=1e-15)
     assert SlipFilterParams(cfg.slip_cutoff_hz, cfg.rate_hz).cutoff_hz == 250.0

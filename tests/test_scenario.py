@@ -27,10 +27,9 @@ BOUNDS = force_bounds(NOMINAL.evaluation_mass_kg, NOMINAL.gripper_friction.mu_st
 WEAK_N = 1.0  # constant grip force well below m g / mu_s = 2.45 N
 ITEMS = [p for p in product_ids() if "net" not in p]  # every ball and the pendulum
 NOT_HELD = {
-    "heavy_ball": "0.5 kg: lost in transport with the defaults (nominal-model computed torque sags, "
-                  "the pads run out of travel)",
-    "heaviest_ball": "1.0 kg: lost in transport with the defaults (nominal-model computed torque sags, "
-                     "the pads run out of travel)",
+    "heaviest_ball": "1.0 kg (4x the nominal model): lost at lift-off with the defaults; the grip force "
+                     "climbs from 2.45 N while the pads slide and the contact runs off the pad "
+                     "(docs/results.md)",
 }
 
 
