@@ -27,7 +27,6 @@ def test_drive_controller_holds_the_ball(tmp_path):
     fn_ref, fn_meas, gqm = map(float, m.groups())
     # the reference adapted up from 2.45 N while lifting, and stays within f_n,max (5.74 N)
     assert 2.45 < fn_ref <= 5.74
-    # the pads feel what the controller asks for, within 10 %
     # the pads feel the reference within 15 %: the squeeze is exact in statics, the rest is the
     # object wrench's normal part (the mass estimate, 0.43 kg after the lift, over-lifts a little)
     assert abs(fn_meas - fn_ref) < 0.15 * fn_ref
