@@ -280,62 +280,61 @@ def e3(out: Path, workers: int, progress) -> dict[str, Any]:
             "thesis": {"held": False, "cutoff_hz": 250}}
 
 
-def e4(out: Path, workers: int, progress) -> dict[str, Any]:
-    results = _run_many({"constant 3.82 N": _config("nominal_ball", thesis=True, constant_force_n=3.82),
-                         "constant 2.45 N": _config("nominal_ball", thesis=True, constant_force_n=2.45)}, workers)
-    _series_figure(results, "E4: nominal ball, constant f_n,min,kin 3.82 N (baseline) vs 2.45 N", out / "e4_baseline.png")
+def _compare(configs: dict[str, ScenarioConfig], title: str, figure: Path, thesis: dict[str, Any],
+             workers: int, *, slip: bool = False) -> dict[str, Any]:
+    """Run a few configurations side by side: one figure, one table, the summary."""
+    results = _run_many(configs, workers)
+    _series_figure(results, title, figure, slip=slip)
     rows = [_row(n, r) for n, r in results.items()]
-    (out / "table.md").write_text(_markdown(rows))
-    return {"rows": rows, "thesis": {"held_at_3.82": True}}
+    (figure.parent / "table.md").write_text(_markdown(rows))
+    return {"rows": rows, "thesis": thesis}
+
+
+def e4(out: Path, workers: int, progress) -> dict[str, Any]:
+    return _compare(
+        {"constant 3.82 N": _config("nominal_ball", thesis=True, constant_force_n=3.82),
+         "constant 2.45 N": _config("nominal_ball", thesis=True, constant_force_n=2.45)},
+        "E4: nominal ball, constant f_n,min,kin 3.82 N (baseline) vs 2.45 N", out / "e4_baseline.png",
+        {"held_at_3.82": True}, workers)
 
 
 def e5(out: Path, workers: int, progress) -> dict[str, Any]:
     recs = _sweep("e5_gamma", out, workers, progress)
     configs = {f"gamma {g:g} (thesis settings)": _config("nominal_ball", thesis=True, gamma=g) for g in (10, 30, 50, 70, 90)}
     configs["ours (defaults)"] = _config("nominal_ball", thesis=False)
-    results = _run_many(configs, workers)
-    _series_figure(results, "E5: nominal ball, ESC from 2.45 N: gamma sweep vs f_n,max", out / "e5_gamma.png")
-    rows = [_row(n, r) for n, r in results.items()]
-    (out / "table.md").write_text(_markdown(rows))
-    return {"rows": rows, "sweep_records": len(recs),
-            "thesis": {"gamma_10": "fails", "gamma_30_50": "below f_n,max", "gamma_70": "just above", "gamma_90": "far above"}}
+    summary = _compare(configs, "E5: nominal ball, ESC from 2.45 N: gamma sweep vs f_n,max", out / "e5_gamma.png",
+                       {"gamma_10": "fails", "gamma_30_50": "below f_n,max", "gamma_70": "just above",
+                        "gamma_90": "far above"}, workers)
+    summary["sweep_records"] = len(recs)
+    return summary
 
 
 def e6(out: Path, workers: int, progress) -> dict[str, Any]:
-    results = _run_many({
-        "constant 3.82 N": _config("pendulum", thesis=True, constant_force_n=3.82),
-        "ESC gamma 50 (thesis settings)": _config("pendulum", thesis=True, gamma=50.0),
-        "ours (defaults)": _config("pendulum", thesis=False),
-    }, workers)
-    _series_figure(results, "E6: pendulum, constant 3.82 N vs ESC", out / "e6_pendulum.png")
-    rows = [_row(n, r) for n, r in results.items()]
-    (out / "table.md").write_text(_markdown(rows))
-    return {"rows": rows, "thesis": {"constant": "lost", "esc_50": "held, large adaptation at lift-off"}}
+    return _compare(
+        {"constant 3.82 N": _config("pendulum", thesis=True, constant_force_n=3.82),
+         "ESC gamma 50 (thesis settings)": _config("pendulum", thesis=True, gamma=50.0),
+         "ours (defaults)": _config("pendulum", thesis=False)},
+        "E6: pendulum, constant 3.82 N vs ESC", out / "e6_pendulum.png",
+        {"constant": "lost", "esc_50": "held, large adaptation at lift-off"}, workers)
 
 
 def e7(out: Path, workers: int, progress) -> dict[str, Any]:
-    results = _run_many({
-        "simplified net, gamma 50 (thesis settings)": _config("simplified_net", thesis=True, gamma=50.0),
-        "full net, gamma 50 (thesis settings)": _config("net_with_oranges", thesis=True, gamma=50.0),
-        "pendulum, gamma 50 (thesis settings)": _config("pendulum", thesis=True, gamma=50.0),
-        "full net, ours (defaults)": _config("net_with_oranges", thesis=False),
-    }, workers)
-    _series_figure(results, "E7: simplified and full net with oranges vs pendulum", out / "e7_nets.png")
-    rows = [_row(n, r) for n, r in results.items()]
-    (out / "table.md").write_text(_markdown(rows))
-    return {"rows": rows, "thesis": {"simplified_net": "held, less adaptation and lower final f_n than the pendulum"}}
+    return _compare(
+        {"simplified net, gamma 50 (thesis settings)": _config("simplified_net", thesis=True, gamma=50.0),
+         "full net, gamma 50 (thesis settings)": _config("net_with_oranges", thesis=True, gamma=50.0),
+         "pendulum, gamma 50 (thesis settings)": _config("pendulum", thesis=True, gamma=50.0),
+         "full net, ours (defaults)": _config("net_with_oranges", thesis=False)},
+        "E7: simplified and full net with oranges vs pendulum", out / "e7_nets.png",
+        {"simplified_net": "held, less adaptation and lower final f_n than the pendulum"}, workers)
 
 
 def e8(out: Path, workers: int, progress) -> dict[str, Any]:
-    results = _run_many({
-        "excitation, gamma 50 (thesis settings)": _config("pendulum", thesis=True, gamma=50.0, excite=True),
-        "no excitation, gamma 50 (thesis settings)": _config("pendulum", thesis=True, gamma=50.0),
-        "excitation, ours (defaults)": _config("pendulum", thesis=False, excite=True),
-    }, workers)
-    _series_figure(results, "E8: pendulum with excitation before transport", out / "e8_excitation.png", slip=True)
-    rows = [_row(n, r) for n, r in results.items()]
-    (out / "table.md").write_text(_markdown(rows))
-    return {"rows": rows, "thesis": {"excitation": "adaptation during the shake, lower final f_n than E6"}}
+    return _compare(
+        {"excitation, gamma 50 (thesis settings)": _config("pendulum", thesis=True, gamma=50.0, excite=True),
+         "no excitation, gamma 50 (thesis settings)": _config("pendulum", thesis=True, gamma=50.0),
+         "excitation, ours (defaults)": _config("pendulum", thesis=False, excite=True)},
+        "E8: pendulum with excitation before transport", out / "e8_excitation.png",
+        {"excitation": "adaptation during the shake, lower final f_n than E6"}, workers, slip=True)
 
 
 def inventory(out: Path, workers: int, progress) -> dict[str, Any]:
