@@ -213,7 +213,7 @@ class _SceneView:
         self.palm = Polygon(np.zeros((4, 2)), closed=True, fc="0.35", ec="0.1", lw=0.8, zorder=4)
         ax.add_patch(self.palm)
         self.knuckles = []
-        for i in range(2):
+        for _ in range(2):
             k = Polygon(np.zeros((4, 2)), closed=True, fc="0.5", ec="0.1", lw=0.6, zorder=4)
             ax.add_patch(k)
             self.knuckles.append(k)

@@ -24,7 +24,6 @@ Kd 500, no load phase, no mass estimate); E5 to E8 also run our defaults for com
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -217,18 +216,23 @@ def e2(out: Path, workers: int, progress) -> dict[str, Any]:
     table = []
     for product, prs in by_product.items():
         rows = gqm_table(prs)
+        held = [r for r in rows if r["held"]]
 
-        def comb(kp: float, kd: float) -> float | None:
+        def comb(rows: list[dict[str, Any]], kp: float, kd: float) -> float | None:
             for r in rows:
-                if r["params"]["kp"] == kp and r["params"]["kd"] == kd:
+                if r["params"]["kp"] == kp and r["params"]["kd"] == kd and r["held"]:
                     return r["gqm_percent_comb"]
             return None
 
-        best = max(rows, key=lambda r: -1 if r["gqm_percent_comb"] is None else r["gqm_percent_comb"])
+        # only runs that held the item count: GQM%_comb of a lost run says nothing useful
+        best = max(held, key=lambda r: r["gqm_percent_comb"] or 0.0) if held else None
         table.append({
-            "product": product, "kp_opt": best["params"]["kp"], "kd_opt": best["params"]["kd"],
-            "comb_opt": best["gqm_percent_comb"], "comb_500_500": comb(500, 500), "comb_100_500": comb(100, 500),
-            "held_runs": sum(1 for r in rows if r["held"]), "runs": len(rows),
+            "product": product,
+            "kp_opt": best["params"]["kp"] if best else None,
+            "kd_opt": best["params"]["kd"] if best else None,
+            "comb_opt": best["gqm_percent_comb"] if best else None,
+            "comb_500_500": comb(rows, 500, 500), "comb_100_500": comb(rows, 100, 500),
+            "held_runs": len(held), "runs": len(rows),
         })
     (out / "table.md").write_text(_markdown(table))
     return {"table": table}

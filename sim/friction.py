@@ -67,7 +67,7 @@ class FrictionSwitch:
         self.kinetic = {name: False for name in world.phalanx_links}
         self.slip_speed = {name: 0.0 for name in world.phalanx_links}
         self.switches = 0
-        for name, link in world.phalanx_links.items():
+        for link in world.phalanx_links.values():
             world.set_link_friction(world.gripper.body_id, link, self.model.mu_static / self.item_lateral)
 
     @staticmethod

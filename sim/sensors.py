@@ -18,7 +18,7 @@ from sdh_control.measurement import Measurement
 from sdh_control.model import PAD_FRAMES
 from sdh_control.tactile import DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, read_pad
 from sim.pad_synthesis import SensorNoise, synthesise_patch
-from sim.world import ContactPoint, World
+from sim.world import World
 
 __all__ = ["TrueContact", "PadSensors", "PAD_GEOMETRY"]
 
