@@ -201,7 +201,13 @@ def _taxel_integrals(
     prim += t * s
     chord = prim[:, :, 1:] - prim[:, :, :-1]
     piece = np.matmul((half[:, None] * _GL_WEIGHTS)[:, None, :], chord)[:, 0, :]
-    np.add.at(out, rows, piece)
+    # the pieces come in row order (the breaks are sorted): sum each row's run at once
+    # (np.add.at is ~10x slower on these small arrays)
+    change = np.empty(rows.shape[0], dtype=bool)
+    change[0] = True
+    np.not_equal(rows[1:], rows[:-1], out=change[1:])
+    starts = np.flatnonzero(change)
+    out[rows[starts]] = np.add.reduceat(piece, starts, axis=0)
     out *= 0.5
     return out
 

@@ -158,23 +158,22 @@ class _Recorder:
     )
 
     def __init__(self, n: int, n_spheres: int) -> None:
-        self.data = {k: np.full(n, np.nan) for k in self.FIELDS}
+        self.buf = np.full((n, len(self.FIELDS)), np.nan)
         self.spheres = np.full((n, n_spheres, 2), np.nan)
         self.n = 0
 
-    def add(self, spheres: np.ndarray, **values: float) -> None:
+    def add(self, spheres: np.ndarray, row: tuple[float, ...]) -> None:
+        """One row, the values in ``FIELDS`` order."""
         i = self.n
-        if i >= len(self.data["t"]):
-            for k, arr in self.data.items():
-                self.data[k] = np.concatenate([arr, np.full(len(arr), np.nan)])
+        if i >= len(self.buf):
+            self.buf = np.concatenate([self.buf, np.full_like(self.buf, np.nan)])
             self.spheres = np.concatenate([self.spheres, np.full_like(self.spheres, np.nan)])
-        for k, v in values.items():
-            self.data[k][i] = v
+        self.buf[i] = row
         self.spheres[i] = spheres
         self.n += 1
 
     def result(self) -> dict[str, np.ndarray]:
-        out = {k: v[: self.n].copy() for k, v in self.data.items()}
+        out = {k: self.buf[: self.n, j].copy() for j, k in enumerate(self.FIELDS)}
         out["spheres_xz"] = self.spheres[: self.n].copy()
         return out
 
@@ -314,7 +313,7 @@ def _run(
         # --- monitoring
         centre = item.grip_centre(world)
         pen = max((c.penetration_m for c in contacts), default=0.0)
-        if not (np.all(np.isfinite(centre)) and np.all(np.isfinite(tau)) and np.all(np.isfinite(q))):
+        if not math.isfinite(float(centre.sum()) + float(tau.sum()) + float(q.sum())):
             diverged_reason = f"non-finite state at t = {t:.4f} s"
             break
         if pen > 0.5 * radius:
@@ -338,21 +337,16 @@ def _run(
         if step % config.record_every == 0:
             cf = _finger_contact_summary(contacts)
             est = out.estimate
-            rec.add(
-                item.positions(world)[:, [0, 2]],
-                t=t, phase=PHASES.index(phase), fn_ref=out.fn_ref_n, fn_meas=meas.grip_force_n,
-                fn_true=sum(c.normal_force_n for c in contacts), gqm=out.gqm,
-                slip_raw_1=out.slip_raw[0], slip_raw_2=out.slip_raw[1],
-                slip_f_1=out.slip_filtered[0], slip_f_2=out.slip_filtered[1],
-                palm_x=q[0], palm_z=q[1], item_x=centre[0], item_z=centre[2],
-                est_x=est.pose[0] if est is not None else math.nan,
-                est_z=est.pose[1] if est is not None else math.nan,
-                pen_max=pen, tau_1=tau[0], tau_2=tau[1], tau_3=tau[2], tau_4=tau[3],
-                kinetic=float(sum(friction.kinetic.values())),
-                q_1=q[2], q_2=q[3], q_3=q[4], q_4=q[5], mass_est=out.mass_kg,
-                c1_x=cf[0][0], c1_z=cf[0][1], c1_fx=cf[0][2], c1_fz=cf[0][3],
-                c2_x=cf[1][0], c2_z=cf[1][1], c2_fx=cf[1][2], c2_fz=cf[1][3],
-            )
+            rec.add(item.positions(world)[:, [0, 2]], (
+                t, PHASES.index(phase), out.fn_ref_n, meas.grip_force_n,
+                sum(c.normal_force_n for c in contacts), out.gqm,
+                out.slip_raw[0], out.slip_raw[1], out.slip_filtered[0], out.slip_filtered[1],
+                q[0], q[1], centre[0], centre[2],
+                est.pose[0] if est is not None else math.nan, est.pose[1] if est is not None else math.nan,
+                pen, tau[0], tau[1], tau[2], tau[3], float(sum(friction.kinetic.values())),
+                q[2], q[3], q[4], q[5], out.mass_kg,
+                *cf[0], *cf[1],
+            ))
         c6 = clock()
         world.step()
         c7 = clock()
