@@ -36,7 +36,7 @@ from sdh_control.extremum_seeking import plan_excitation
 from sdh_control.grasp_controller import ControllerConfig, GraspController
 from sdh_control.model import HandModel
 from sdh_control.validation import require_positive
-from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, synchronised_segment
+from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, Shake, synchronised_segment
 from sim.builders import Item, build_product, rest_centre_height
 from sim.friction import FrictionModel, FrictionSwitch
 from sim.products import Product
@@ -64,6 +64,11 @@ class ScenarioConfig:
     load_phase: lift the item slowly before transport (see the module docstring).
     load_lift_m, load_speed_m_s: height [m] and speed [m/s] of that lift.
     load_hold_s: pause at the top of the lift [s].
+    load_tugs, load_tug_accel_m_s2, load_tug_period_s: before the lift, tug the item this many
+        times straight up and back (the excitation pattern with zero net motion; peak
+        acceleration [m/s^2], period [s]) while probing, so the pads slide back after sliding
+        along an item too heavy to follow. Default 0. Measured with 2 tugs: the nominal ball
+        peaks at 5.70 N (held), the 1 kg ball reaches 15.5 N but is still lost at 2.42 s.
     excite: shake before transport (thesis 6-4).
     mu_static, mu_kinetic: gripper-item friction (default: the product's).
     presettle_s: time the item gets to come to rest before the scenario's clock starts [s].
@@ -81,6 +86,9 @@ class ScenarioConfig:
     load_lift_m: float = 0.02
     load_speed_m_s: float = 0.05
     load_hold_s: float = 0.1
+    load_tugs: int = 0
+    load_tug_accel_m_s2: float = 1.5
+    load_tug_period_s: float = 0.4
     excite: bool = False
     mu_static: float | None = None
     mu_kinetic: float | None = None
@@ -111,6 +119,10 @@ class ScenarioConfig:
         for name in ("load_lift_m", "load_speed_m_s", "load_hold_s", "presettle_s", "settle_s", "close_timeout_s",
                      "squeeze_s", "hold_s", "loss_window_s"):
             require_positive(getattr(self, name), name)
+        if not (isinstance(self.load_tugs, int) and not isinstance(self.load_tugs, bool) and self.load_tugs >= 0):
+            raise ValueError(f"load_tugs must be a non-negative integer, got {self.load_tugs!r}")
+        require_positive(self.load_tug_accel_m_s2, "load_tug_accel_m_s2")
+        require_positive(self.load_tug_period_s, "load_tug_period_s")
         if not (isinstance(self.record_every, int) and self.record_every >= 1):
             raise ValueError(f"record_every must be a positive integer, got {self.record_every!r}")
 
@@ -375,10 +387,17 @@ def _palm_plan(config: ScenarioConfig, t0: float, start: tuple[float, float]) ->
     t = t0
     pos = start
     if config.load_phase:
+        starts["load"] = t
+        if config.load_tugs > 0:
+            # tug the item off the floor and back: the pads slide along an item too heavy to
+            # follow, and come back, so the probing adaptation does not run off the pads
+            tug = Shake(start, (0.0, 1.0), config.load_tug_accel_m_s2, config.load_tug_period_s,
+                        config.load_tugs, t)
+            segments.append((t, tug))
+            t += tug.duration
         top = (start[0], start[1] + config.load_lift_m)
         lift = synchronised_segment(start, top, a_path=0.5, v_path=config.load_speed_m_s)
         segments.append((t, lift))
-        starts["load"] = t
         t += lift.duration
         starts["_lift_end"] = t
         segments.append((t, Hold(top, config.load_hold_s)))  # let the grip settle

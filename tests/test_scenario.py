@@ -202,3 +202,21 @@ def test_same_inputs_same_outputs_short_run(weak):
 @pytest.mark.slow
 def test_same_inputs_same_outputs_full_pick(nominal):
     _assert_same(nominal, run_scenario(ScenarioConfig(product=NOMINAL)))
+
+
+def test_load_tugs_validation_and_plan() -> None:
+    """Tugs before the lift: zero net motion (the palm is back at its start before lifting)."""
+    from sim.scenario import _palm_plan
+
+    with pytest.raises(ValueError, match="load_tugs"):
+        ScenarioConfig(product=NOMINAL, load_tugs=-1)
+    with pytest.raises(ValueError, match="load_tug_accel_m_s2"):
+        ScenarioConfig(product=NOMINAL, load_tugs=1, load_tug_accel_m_s2=float("nan"))
+    cfg = ScenarioConfig(product=NOMINAL, load_tugs=2, load_tug_period_s=0.4)
+    traj, starts = _palm_plan(cfg, 1.0, (0.0, 0.3))
+    assert starts["_lift_end"] - starts["load"] > 0.8  # 2 tugs of 0.4 s, then the lift
+    pos, vel, _ = traj.sample(1.8)  # end of the tugs
+    assert pos == pytest.approx((0.0, 0.3), abs=1e-9)
+    assert vel == pytest.approx((0.0, 0.0), abs=1e-9)
+    peak = max(traj.sample(1.0 + k * 1e-3)[0][1] for k in range(800))
+    assert peak == pytest.approx(0.3 + 1.5 * 0.4**2 / 16, rel=1e-3)  # a T^2 / 16 above the start
