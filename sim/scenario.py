@@ -6,10 +6,11 @@ Phases (thesis 5-6, 6; SPEC section 7), each with its start time in the result:
 2. ``close``     both fingers close at a limited speed until both pads feel contact;
 3. ``squeeze``   computed torque takes over; the reference force ramps to its initial value
                  (ramped: pure force control onto the item gives an impact spike);
-4. ``load``      (default on; not in the thesis) the palm lifts the item slowly off the floor
-                 (20 mm at 50 mm/s) while extremum seeking probes with a high gain, so the grip
-                 force carries the item's weight before any fast motion (the "load" phase of
-                 Romano et al. 2011; docs/results.md says why);
+4. ``load``      (default on; not in the thesis) the palm tugs the item straight up and back
+                 (one excitation cycle, zero net motion) as long as the pads slide along it,
+                 then lifts it slowly off the floor (20 mm at 50 mm/s), while extremum seeking
+                 probes with a high gain, so the grip force carries the item's weight before
+                 any fast motion (the "load" phase of Romano et al. 2011; docs/results.md);
 5. ``excite``    (optional) the shake before transport (thesis 6-4);
 6. ``transport`` the triangle path to the place box (from the lifted point);
 7. ``hold``      at the place location.
@@ -64,11 +65,13 @@ class ScenarioConfig:
     load_phase: lift the item slowly before transport (see the module docstring).
     load_lift_m, load_speed_m_s: height [m] and speed [m/s] of that lift.
     load_hold_s: pause at the top of the lift [s].
-    load_tugs, load_tug_accel_m_s2, load_tug_period_s: before the lift, tug the item this many
-        times straight up and back (the excitation pattern with zero net motion; peak
-        acceleration [m/s^2], period [s]) while probing, so the pads slide back after sliding
-        along an item too heavy to follow. Default 0. Measured with 2 tugs: the nominal ball
-        peaks at 5.70 N (held), the 1 kg ball reaches 15.5 N but is still lost at 2.42 s.
+    load_tugs, load_tug_accel_m_s2, load_tug_period_s, load_tug_slip_m: before the lift, tug the
+        item straight up and back (one cycle of the excitation pattern: zero net motion; peak
+        acceleration [m/s^2], period [s]) while probing, and again as long as the pads slid
+        more than ``load_tug_slip_m`` [m] along the item during the last tug (it did not
+        follow), at most ``load_tugs`` times. The pads slide back on the way down, so the
+        probing adaptation stays on the pads. 0 switches it off. Measured (docs/results.md):
+        without tugs the 1 kg ball is lost at lift-off; with them every ball is held.
     excite: shake before transport (thesis 6-4).
     mu_static, mu_kinetic: gripper-item friction (default: the product's).
     presettle_s: time the item gets to come to rest before the scenario's clock starts [s].
@@ -86,9 +89,10 @@ class ScenarioConfig:
     load_lift_m: float = 0.02
     load_speed_m_s: float = 0.05
     load_hold_s: float = 0.1
-    load_tugs: int = 0
+    load_tugs: int = 6
     load_tug_accel_m_s2: float = 1.5
     load_tug_period_s: float = 0.4
+    load_tug_slip_m: float = 0.004
     excite: bool = False
     mu_static: float | None = None
     mu_kinetic: float | None = None
@@ -122,6 +126,7 @@ class ScenarioConfig:
         if not (isinstance(self.load_tugs, int) and not isinstance(self.load_tugs, bool) and self.load_tugs >= 0):
             raise ValueError(f"load_tugs must be a non-negative integer, got {self.load_tugs!r}")
         require_positive(self.load_tug_accel_m_s2, "load_tug_accel_m_s2")
+        require_positive(self.load_tug_slip_m, "load_tug_slip_m")
         require_positive(self.load_tug_period_s, "load_tug_period_s")
         if not (isinstance(self.record_every, int) and self.record_every >= 1):
             raise ValueError(f"record_every must be a positive integer, got {self.record_every!r}")
@@ -255,6 +260,8 @@ def _run(
     trajectory: PalmTrajectory | None = None
     lift_end = -1.0
     t_end = math.inf
+    tug_end: float | None = None  # end of the tug in progress
+    tugs, tug_slid = 0, 0.0
     lost_at = lost_reason = diverged_reason = None
     no_contact_since: list[float | None] = [None, None]
     n_est = int((config.settle_s + config.close_timeout_s + config.squeeze_s + 4.0 + config.hold_s) / dt / config.record_every) + 16
@@ -277,12 +284,28 @@ def _run(
         # --- phase sequencing
         if phase == "settle" and t >= config.settle_s:
             phase, t_phase, phases["close"] = "close", t, t
-        elif phase == "squeeze" and t - t_phase >= config.squeeze_s:
-            trajectory, starts = _palm_plan(config, t, palm_start)
-            lift_end = starts.pop("_lift_end", -1.0)
-            t_end = trajectory.t_end
-            phase = next(iter(starts))
-            phases.update(starts)
+        elif (phase == "squeeze" and t - t_phase >= config.squeeze_s) or (tug_end is not None and t >= tug_end):
+            if phase == "squeeze" and config.load_phase and config.load_tugs > 0:
+                tug_end, tugs, tug_slid = t, 0, math.inf  # start tugging (below)
+                phase, phases["load"] = "load", t
+            if tug_end is not None and tug_slid > config.load_tug_slip_m and tugs < config.load_tugs:
+                # the pads slid along the item during the last tug: it did not follow; tug
+                # again (the pads slide back on the way down, so the adaptation stays on them)
+                tug = Shake(palm_start, (0.0, 1.0), config.load_tug_accel_m_s2, config.load_tug_period_s, 1, t)
+                trajectory = PalmTrajectory(phases=((t, tug),))
+                tug_end, tugs, tug_slid = t + tug.duration, tugs + 1, 0.0
+                lift_end, t_end = math.inf, math.inf
+            else:
+                tug_end = None
+                trajectory, starts = _palm_plan(config, t, palm_start)
+                lift_end = starts.pop("_lift_end", -1.0)
+                t_end = trajectory.t_end
+                if phase == "squeeze":
+                    phase = next(iter(starts))
+                    phases.update(starts)
+                else:
+                    starts.pop("load", None)
+                    phases.update(starts)
         elif trajectory is not None:
             for name, start in phases.items():
                 if PHASES.index(name) > PHASES.index(phase) and t >= start:
@@ -316,6 +339,8 @@ def _run(
                 diverged_reason = f"controller failed at t = {t:.4f} s: {exc}"
                 break
         tau = out.tau_nm
+        if tug_end is not None:
+            tug_slid += 0.5 * (abs(out.slip_filtered[0]) + abs(out.slip_filtered[1])) * dt
         c3 = clock()
         world.set_finger_torques(tau)
         item.apply_internal_forces(world)
@@ -388,13 +413,6 @@ def _palm_plan(config: ScenarioConfig, t0: float, start: tuple[float, float]) ->
     pos = start
     if config.load_phase:
         starts["load"] = t
-        if config.load_tugs > 0:
-            # tug the item off the floor and back: the pads slide along an item too heavy to
-            # follow, and come back, so the probing adaptation does not run off the pads
-            tug = Shake(start, (0.0, 1.0), config.load_tug_accel_m_s2, config.load_tug_period_s,
-                        config.load_tugs, t)
-            segments.append((t, tug))
-            t += tug.duration
         top = (start[0], start[1] + config.load_lift_m)
         lift = synchronised_segment(start, top, a_path=0.5, v_path=config.load_speed_m_s)
         segments.append((t, lift))

@@ -26,11 +26,7 @@ BOUNDS = force_bounds(NOMINAL.evaluation_mass_kg, NOMINAL.gripper_friction.mu_st
                       NOMINAL.gripper_friction.mu_kinetic)  # 2.45 N, 3.82 N, 5.74 N
 WEAK_N = 1.0  # constant grip force well below m g / mu_s = 2.45 N
 ITEMS = [p for p in product_ids() if "net" not in p]  # every ball and the pendulum
-NOT_HELD = {
-    "heaviest_ball": "1.0 kg (4x the nominal model): lost at lift-off with the defaults; the grip force "
-                     "climbs from 2.45 N while the pads slide and the contact runs off the pad "
-                     "(docs/results.md)",
-}
+NOT_HELD: dict[str, str] = {}  # every ball and the pendulum are held with the defaults
 
 
 def _run(**controller) -> object:
@@ -59,8 +55,9 @@ def test_weak_constant_force_loses_the_ball_during_the_lift(weak):
     assert WEAK_N < 0.5 * BOUNDS.fn_min_static_n  # the premise: friction cannot carry m g
     assert not weak.held and not weak.diverged
     assert weak.lost_at_s is not None
-    # lost once the floor no longer carries it: in the load (lift-off) or transport phase
-    assert weak.phases["load"] <= weak.lost_at_s < weak.phases["hold"]
+    # lost once the floor no longer carries it: in the load phase (tugs, lift-off) or the
+    # transport, never before the palm moves
+    assert weak.phases["load"] <= weak.lost_at_s < weak.phases.get("hold", math.inf)
     s = weak.series
     assert np.all(s["fn_ref"][_rows(weak, "load")] == WEAK_N)  # no adaptation
 
@@ -204,19 +201,10 @@ def test_same_inputs_same_outputs_full_pick(nominal):
     _assert_same(nominal, run_scenario(ScenarioConfig(product=NOMINAL)))
 
 
-def test_load_tugs_validation_and_plan() -> None:
-    """Tugs before the lift: zero net motion (the palm is back at its start before lifting)."""
-    from sim.scenario import _palm_plan
-
+def test_load_tugs_validation() -> None:
     with pytest.raises(ValueError, match="load_tugs"):
         ScenarioConfig(product=NOMINAL, load_tugs=-1)
     with pytest.raises(ValueError, match="load_tug_accel_m_s2"):
         ScenarioConfig(product=NOMINAL, load_tugs=1, load_tug_accel_m_s2=float("nan"))
-    cfg = ScenarioConfig(product=NOMINAL, load_tugs=2, load_tug_period_s=0.4)
-    traj, starts = _palm_plan(cfg, 1.0, (0.0, 0.3))
-    assert starts["_lift_end"] - starts["load"] > 0.8  # 2 tugs of 0.4 s, then the lift
-    pos, vel, _ = traj.sample(1.8)  # end of the tugs
-    assert pos == pytest.approx((0.0, 0.3), abs=1e-9)
-    assert vel == pytest.approx((0.0, 0.0), abs=1e-9)
-    peak = max(traj.sample(1.0 + k * 1e-3)[0][1] for k in range(800))
-    assert peak == pytest.approx(0.3 + 1.5 * 0.4**2 / 16, rel=1e-3)  # a T^2 / 16 above the start
+    with pytest.raises(ValueError, match="load_tug_slip_m"):
+        ScenarioConfig(product=NOMINAL, load_tugs=1, load_tug_slip_m=0.0)
