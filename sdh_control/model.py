@@ -31,6 +31,7 @@ __all__ = [
     "PAD_FRAMES",
     "PadPoint",
     "JointLimits",
+    "FingerGeometry",
     "HandModel",
     "default_urdf_path",
     "cross3",
@@ -100,6 +101,36 @@ class PadPoint:
 
 
 @dataclass(frozen=True)
+class FingerGeometry:
+    """Planar dimensions of the hand as the URDF has them (thesis Table 3-1 symbols) [m].
+
+    Derived by :meth:`HandModel.geometry` from the joint placements, the pad frames and the
+    phalanx collision boxes (Pinocchio's geometry model), so nothing else copies them.
+
+    Attributes
+    ----------
+    a: half distance between the proximal joints; b: their depth below the palm frame.
+    c: proximal joint to distal joint (the proximal phalanx length).
+    l2: distal phalanx length, distal joint to fingertip.
+    e: pad face offset from the phalanx axis (half the phalanx thickness).
+    width: phalanx width across the plane.
+    proximal_pad_start, distal_pad_start: pad frame origin along its phalanx from the joint.
+    palm_half_width, palm_height: the palm box (x half extent, z extent below the palm frame).
+    """
+
+    a: float
+    b: float
+    c: float
+    l2: float
+    e: float
+    width: float
+    proximal_pad_start: float
+    distal_pad_start: float
+    palm_half_width: float
+    palm_height: float
+
+
+@dataclass(frozen=True)
 class JointLimits:
     """Limits of the four finger joints, in ``FINGER_JOINTS`` order.
 
@@ -165,6 +196,7 @@ class HandModel:
             velocity_rad_s=self.model.velocityLimit[fi],
             effort_nm=self.model.effortLimit[fi],
         )
+        self._geometry: FingerGeometry | None = None
         self._q = pin.neutral(self.model)
         self._v = np.zeros(self.nv)
         self.update(self._q, self._v)
@@ -272,6 +304,27 @@ class HandModel:
         """Inverse dynamics ``M(q) a + h(q, v)`` by RNEA; ``a`` includes the carriage
         acceleration, so the finger torques include the palm's inertial loads."""
         return pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(v, float), np.asarray(a, float)).copy()
+
+    def geometry(self) -> FingerGeometry:
+        """The hand's planar dimensions from the URDF (computed once)."""
+        if self._geometry is None:
+            model = self.model
+            prox = model.jointPlacements[model.getJointId("f2_proximal")].translation
+            dist = model.jointPlacements[model.getJointId("f2_distal")].translation
+            boxes = {}
+            geom = pin.buildGeomFromUrdf(model, str(self.urdf_path), pin.GeometryType.COLLISION)
+            for obj in geom.geometryObjects:
+                boxes[model.frames[obj.parentFrame].name] = np.asarray(obj.geometry.halfSide)
+            pad = {n: model.frames[self.frame_id(n)].placement.translation for n in ("f2_proximal_pad", "f2_distal_pad")}
+            self._geometry = FingerGeometry(
+                a=float(prox[0]), b=float(-prox[2]), c=float(-dist[2]),
+                l2=float(2 * boxes["f2_distal_link"][2]), e=float(boxes["f2_distal_link"][0]),
+                width=float(2 * boxes["f2_distal_link"][1]),
+                proximal_pad_start=float(-pad["f2_proximal_pad"][2]),
+                distal_pad_start=float(-pad["f2_distal_pad"][2]),
+                palm_half_width=float(boxes["palm"][0]), palm_height=float(2 * boxes["palm"][2]),
+            )
+        return self._geometry
 
     def total_mass(self) -> float:
         """Mass carried by the carriage: palm, fingers and pad frames [kg]."""

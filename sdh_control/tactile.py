@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from sdh_control.validation import require_positive
 
 __all__ = [
     "TAXEL_PITCH_M",
@@ -49,12 +50,6 @@ single 3.4 mm taxel: well above float noise and a sensor's zero offset, and abou
 nominal item's static minimum grip force (2.45 N), so contact is flagged early in the close
 phase. The real sensor's sensitivity is *unverified* here."""
 
-
-def _positive_finite(name: str, value: float) -> float:
-    value = float(value)
-    if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return value
 
 
 def _frozen_array(values: ArrayLike) -> NDArray[np.float64]:
@@ -99,7 +94,7 @@ class PadGeometry:
             if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 1:
                 raise ValueError(f"{fname} must be a positive integer, got {val!r}")
             object.__setattr__(self, fname, int(val))
-        object.__setattr__(self, "pitch_m", _positive_finite("pitch_m", self.pitch_m))
+        object.__setattr__(self, "pitch_m", require_positive(self.pitch_m, "pitch_m"))
         p = self.pitch_m
         u_c = (np.arange(self.rows) + 0.5) * p
         v_c = (np.arange(self.cols) + 0.5) * p
@@ -295,8 +290,8 @@ class SlipFilterParams:
     rate_hz: float = 2000.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "cutoff_hz", _positive_finite("cutoff_hz", self.cutoff_hz))
-        object.__setattr__(self, "rate_hz", _positive_finite("rate_hz", self.rate_hz))
+        object.__setattr__(self, "cutoff_hz", require_positive(self.cutoff_hz, "cutoff_hz"))
+        object.__setattr__(self, "rate_hz", require_positive(self.rate_hz, "rate_hz"))
         if not self.cutoff_hz < 0.5 * self.rate_hz:
             raise ValueError(
                 f"cutoff_hz must be below the Nyquist frequency {0.5 * self.rate_hz!r} Hz, "

@@ -64,6 +64,7 @@ from dataclasses import dataclass, field
 from typing import Protocol, Sequence
 
 import numpy as np
+from sdh_control.validation import require_finite, require_positive
 
 __all__ = [
     "THESIS_A_PATH_MAX",
@@ -94,18 +95,6 @@ Sample = tuple[Vec2, Vec2, Vec2]
 _ZERO2: Vec2 = (0.0, 0.0)
 
 
-def _finite(name: str, value: float) -> float:
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value}")
-    return value
-
-
-def _positive(name: str, value: float) -> float:
-    value = float(value)
-    if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{name} must be positive and finite, got {value}")
-    return value
 
 
 def _vec2(name: str, value: Sequence[float]) -> Vec2:
@@ -173,10 +162,10 @@ class TrapezoidProfile:
     _t_dec: float = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        start = _finite("start", self.start)
-        distance = _finite("distance", self.distance)
-        v_max = _positive("v_max", self.v_max)
-        a_max = _positive("a_max", self.a_max)
+        start = require_finite(self.start, "start")
+        distance = require_finite(self.distance, "distance")
+        v_max = require_positive(self.v_max, "v_max")
+        a_max = require_positive(self.a_max, "a_max")
         d = abs(distance)
         if d >= v_max * v_max / a_max:
             t_acc = v_max / a_max
@@ -211,11 +200,11 @@ class TrapezoidProfile:
 
         Limits follow: ``v_max = |distance| / (t_acc + t_cruise)``, ``a_max = v_max / t_acc``.
         """
-        t_acc = _positive("t_acc", t_acc)
-        t_cruise = _finite("t_cruise", t_cruise)
+        t_acc = require_positive(t_acc, "t_acc")
+        t_cruise = require_finite(t_cruise, "t_cruise")
         if t_cruise < 0.0:
             raise ValueError(f"t_cruise must be non-negative, got {t_cruise}")
-        d = abs(_finite("distance", distance))
+        d = abs(require_finite(distance, "distance"))
         if d == 0.0:
             raise ValueError("distance must be nonzero for a timed profile, got 0.0")
         v = d / (t_acc + t_cruise)
@@ -394,18 +383,18 @@ class PickAndPlacePath:
     _dur: float = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        x0, z0 = _finite("x0", self.x0), _finite("z0", self.z0)
-        t0 = _finite("t0", self.t0)
+        x0, z0 = require_finite(self.x0, "x0"), require_finite(self.z0, "z0")
+        t0 = require_finite(self.t0, "t0")
         apex, place = _vec2("apex", self.apex), _vec2("place", self.place)
-        a = _positive("a_path_max", self.a_path_max)
-        v = _positive("v_path_max", self.v_path_max)
+        a = require_positive(self.a_path_max, "a_path_max")
+        v = require_positive(self.v_path_max, "v_path_max")
         p0 = (x0, z0)
         p1 = (x0 + apex[0], z0 + apex[1])
         p2 = (x0 + place[0], z0 + place[1])
         if self.t_cruise_s is None:
             legs = (synchronised_segment(p0, p1, a, v), synchronised_segment(p1, p2, a, v))
         else:
-            t_c = _finite("t_cruise_s", self.t_cruise_s)
+            t_c = require_finite(self.t_cruise_s, "t_cruise_s")
             if t_c < 0.0:
                 raise ValueError(f"t_cruise_s must be non-negative, got {t_c}")
             legs = (synchronised_segment_timed(p0, p1, v / a, t_c),
@@ -561,8 +550,8 @@ class Shake:
         norm = math.hypot(ux, uz)
         if norm == 0.0:
             raise ValueError("direction must be nonzero, got (0.0, 0.0)")
-        accel = _positive("accel", self.accel)
-        period = _positive("period_s", self.period_s)
+        accel = require_positive(self.accel, "accel")
+        period = require_positive(self.period_s, "period_s")
         n = self.n_cycles
         if isinstance(n, bool) or not isinstance(n, (int, float)) or int(n) != n or n < 1:
             raise ValueError(f"n_cycles must be a positive integer, got {self.n_cycles}")
@@ -572,7 +561,7 @@ class Shake:
         s(self, "accel", accel)
         s(self, "period_s", period)
         s(self, "n_cycles", int(self.n_cycles))
-        s(self, "t0", _finite("t0", self.t0))
+        s(self, "t0", require_finite(self.t0, "t0"))
         s(self, "block_s", 0.25 * period)
         s(self, "duration", period * int(self.n_cycles))
 
@@ -673,7 +662,7 @@ class Hold:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "pos", _vec2("pos", self.pos))
-        d = _finite("duration_s", self.duration_s)
+        d = require_finite(self.duration_s, "duration_s")
         if d < 0.0:
             raise ValueError(f"duration_s must be non-negative, got {d}")
         object.__setattr__(self, "duration_s", d)
@@ -720,7 +709,7 @@ class PalmTrajectory:
         if not phases:
             raise ValueError("phases must not be empty")
         for i, (t, seg) in enumerate(phases):
-            _finite(f"phases[{i}] t_start", t)
+            require_finite(t, f"phases[{i}] t_start")
             if i:
                 t_prev, prev = phases[i - 1]
                 if t < t_prev + prev.duration - 1e-12:

@@ -1,25 +1,41 @@
-"""Input checks shared by the parameter dataclasses: one-line errors naming the field."""
+"""Input checks shared by the parameter dataclasses and functions of both packages: each
+returns the value as a float or raises a one-line ValueError naming the field."""
 
 from __future__ import annotations
 
 import math
 
-__all__ = ["require_positive", "require_nonnegative"]
+__all__ = ["require_finite", "require_positive", "require_nonnegative"]
 
 
-def _is_number(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+def _as_float(value: object, name: str, what: str) -> float:
+    if isinstance(value, (bool, str, bytes)):
+        raise ValueError(f"{name} must be {what}, got {value!r}")
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {what}, got {value!r}") from None
+
+
+def require_finite(value: float, name: str) -> float:
+    """``value`` as a float if it is a finite number, else ValueError naming ``name``."""
+    v = _as_float(value, name, "finite")
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
 
 
 def require_positive(value: float, name: str) -> float:
-    """``value`` if it is a finite number > 0, else ValueError naming ``name``."""
-    if not (_is_number(value) and math.isfinite(value) and value > 0):
+    """``value`` as a float if it is a finite number > 0, else ValueError naming ``name``."""
+    v = _as_float(value, name, "positive and finite")
+    if not (math.isfinite(v) and v > 0):
         raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return value
+    return v
 
 
 def require_nonnegative(value: float, name: str) -> float:
-    """``value`` if it is a finite number >= 0, else ValueError naming ``name``."""
-    if not (_is_number(value) and math.isfinite(value) and value >= 0):
+    """``value`` as a float if it is a finite number >= 0, else ValueError naming ``name``."""
+    v = _as_float(value, name, "finite and non-negative")
+    if not (math.isfinite(v) and v >= 0):
         raise ValueError(f"{name} must be finite and non-negative, got {value!r}")
-    return value
+    return v

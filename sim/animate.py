@@ -43,12 +43,13 @@ __all__ = [
     "FORCE_SCALE_M_PER_N",
 ]
 
-PROXIMAL_LENGTH_M = 0.0865
-DISTAL_LENGTH_M = 0.0685
-PHALANX_WIDTH_M = 2 * 0.01283
-PALM_WIDTH_M = 0.11
-PALM_HEIGHT_M = 0.08
-JOINT_DEPTH_M = 0.098  # proximal joints below the palm origin
+_GEOM = HandModel().geometry()  # the URDF is the single source of these dimensions
+PROXIMAL_LENGTH_M = _GEOM.c
+DISTAL_LENGTH_M = _GEOM.l2
+PHALANX_WIDTH_M = 2 * _GEOM.e  # thickness in the plane of the drawing
+PALM_WIDTH_M = 2 * _GEOM.palm_half_width
+PALM_HEIGHT_M = _GEOM.palm_height
+JOINT_DEPTH_M = _GEOM.b  # proximal joints below the palm origin
 FORCE_SCALE_M_PER_N = 0.02
 
 _LINKS = (

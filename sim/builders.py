@@ -76,7 +76,7 @@ class Item:
         return 0.0
 
     def positions(self, world: World) -> np.ndarray:
-        """World centres of every sphere of the item [m] (n, 3)."""
+        """World centres of every sphere of the item [m] (n, 3); row 0 is the gripped one."""
         return np.vstack([world.sphere_positions(b) for b in self.bodies])
 
     def grip_centre(self, world: World) -> np.ndarray:

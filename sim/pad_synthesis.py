@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sdh_control.tactile import PadGeometry
+from sdh_control.validation import require_finite, require_nonnegative, require_positive
 
 __all__ = [
     "MIN_PATCH_RADIUS_PITCHES",
@@ -59,25 +60,7 @@ _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
 """Gauss-Legendre rule per smooth piece (exact for the full-chord polynomial a^2 - x^2)."""
 
 
-def _finite(name: str, value: float) -> float:
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return value
 
-
-def _non_negative(name: str, value: float) -> float:
-    value = float(value)
-    if not (math.isfinite(value) and value >= 0.0):
-        raise ValueError(f"{name} must be non-negative and finite, got {value!r}")
-    return value
-
-
-def _positive(name: str, value: float) -> float:
-    value = float(value)
-    if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return value
 
 
 @dataclass(frozen=True)
@@ -100,9 +83,9 @@ class SensorNoise:
     full_scale_pa: float = math.inf
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "std_pa", _non_negative("std_pa", self.std_pa))
+        object.__setattr__(self, "std_pa", require_nonnegative(self.std_pa, "std_pa"))
         object.__setattr__(
-            self, "quantisation_pa", _non_negative("quantisation_pa", self.quantisation_pa)
+            self, "quantisation_pa", require_nonnegative(self.quantisation_pa, "quantisation_pa")
         )
         fs = float(self.full_scale_pa)
         if not (fs > 0.0) or math.isnan(fs):
@@ -158,9 +141,9 @@ def contact_patch_radius(
 
     ``a = sqrt(2 R delta - delta^2)`` with ``delta`` capped at ``R``, then ``max(a, min_radius_m)``.
     """
-    d = _non_negative("penetration_m", penetration_m)
-    r = _positive("radius_m", radius_m)
-    floor = _non_negative("min_radius_m", min_radius_m)
+    d = require_nonnegative(penetration_m, "penetration_m")
+    r = require_positive(radius_m, "radius_m")
+    floor = require_nonnegative(min_radius_m, "min_radius_m")
     d = min(d, r)
     return max(math.sqrt(max(d * (2.0 * r - d), 0.0)), floor)
 
@@ -250,13 +233,13 @@ def synthesise_patch(
     """
     if not isinstance(geometry, PadGeometry):
         raise ValueError(f"geometry must be a PadGeometry, got {type(geometry).__name__}")
-    u = _finite("u_m", u_m)
-    v = _finite("v_m", v_m)
-    f = _non_negative("force_n", force_n)
+    u = require_finite(u_m, "u_m")
+    v = require_finite(v_m, "v_m")
+    f = require_nonnegative(force_n, "force_n")
     if min_patch_radius_m is None:
         floor = MIN_PATCH_RADIUS_PITCHES * geometry.pitch_m
     else:
-        floor = _positive("min_patch_radius_m", min_patch_radius_m)
+        floor = require_positive(min_patch_radius_m, "min_patch_radius_m")
     a = contact_patch_radius(penetration_m, radius_m, floor)
     if out is None:
         out = np.empty((geometry.rows, geometry.cols))

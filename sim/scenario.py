@@ -35,7 +35,8 @@ import numpy as np
 
 from sdh_control.extremum_seeking import plan_excitation
 from sdh_control.grasp_controller import ControllerConfig, GraspController
-from sdh_control.model import HandModel
+from sdh_control.model import FingerGeometry, HandModel
+from sdh_control.tactile import DISTAL_PAD
 from sdh_control.validation import require_positive
 from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, Shake, synchronised_segment
 from sim.builders import Item, build_product, rest_centre_height
@@ -48,9 +49,6 @@ __all__ = ["ScenarioConfig", "RunResult", "run_scenario", "PHASES"]
 
 PHASES = ("settle", "close", "squeeze", "load", "excite", "transport", "hold")
 
-# Geometry of the planar SDH used to place the palm (sim side, as a vision system would)
-_A, _B, _C, _L2, _E = 0.02858, 0.098, 0.0865, 0.0685, 0.01283
-_DIST_PAD_START = 0.005
 
 
 @dataclass(frozen=True)
@@ -195,13 +193,15 @@ class _Recorder:
         return out
 
 
-def _grasp_pose(radius: float) -> tuple[float, float]:
+def _grasp_pose(geom: FingerGeometry, radius: float) -> tuple[float, float]:
     """Proximal angle with the distal phalanx vertical touching a sphere of ``radius`` at
-    its equator, and the distance along the distal phalanx at which it touches [m]."""
-    s = (_A - _E - radius) / _C
+    its equator, and the distance along the distal phalanx at which it touches [m] (the
+    thesis' d, or lower so the fingertip stays off the floor, within the pad)."""
+    s = (geom.a - geom.e - radius) / geom.c
     theta = math.asin(max(-0.99, min(0.99, s)))
-    d_contact = max(0.02628, _L2 - radius + 0.006)  # keep the fingertip off the floor
-    return theta, min(d_contact, _DIST_PAD_START + 0.040)
+    d_contact = max(0.02628, geom.l2 - radius + 0.006)
+    pad_end = geom.distal_pad_start + DISTAL_PAD.length_m
+    return theta, min(d_contact, pad_end - 0.004)
 
 
 def run_scenario(
@@ -216,7 +216,9 @@ def run_scenario(
     wall0 = time.perf_counter()
     product = config.product
     radius = product.grip_radius_m
-    theta_c, d_contact = _grasp_pose(radius)
+    model = HandModel()
+    geom = model.geometry()
+    theta_c, d_contact = _grasp_pose(geom, radius)
     theta_open = theta_c - 0.25
     finger_open = (theta_open, -theta_open, theta_open, -theta_open)
     wc = WorldConfig(dt_s=config.dt_s) if world_config is None else world_config
@@ -227,7 +229,6 @@ def run_scenario(
         # before the scenario starts the item comes to rest in the box (a net sags, a ball
         # sinks into the floor by m g / k), with the hand far above; then the palm is placed
         # where the fingers close on the gripped body's centre (the approach is not simulated)
-        model = HandModel()
         fi = model.finger_idx
         for _ in range(max(1, int(round(config.presettle_s / config.dt_s)))):
             q, _v = world.gripper_joint_states()
@@ -236,21 +237,20 @@ def run_scenario(
             item.apply_internal_forces(world)
             world.step()
         centre = item.grip_centre(world)
-        palm = (float(centre[0]), float(centre[2] + d_contact + _B + _C * math.cos(theta_c)))
+        palm = (float(centre[0]), float(centre[2] + d_contact + geom.b + geom.c * math.cos(theta_c)))
         world.place_carriage(palm)
         world.reset_clock()
-        return _run(config, world, item, palm, wall0, progress, time_stages)
+        return _run(config, world, item, model, palm, wall0, progress, time_stages)
     finally:
         world.close()
 
 
 def _run(
-    config: ScenarioConfig, world: World, item: Item, palm_start: tuple[float, float], wall0: float, progress,
-    time_stages: bool,
+    config: ScenarioConfig, world: World, item: Item, model: HandModel, palm_start: tuple[float, float],
+    wall0: float, progress, time_stages: bool,
 ) -> RunResult:
     dt = config.dt_s
     radius = config.product.grip_radius_m
-    model = HandModel()
     sensors = PadSensors(world, item.radius_of)
     friction = FrictionSwitch(world, item.item_lateral, config.friction)
     ctl = GraspController(model, config.controller)
@@ -267,7 +267,8 @@ def _run(
     n_est = int((config.settle_s + config.close_timeout_s + config.squeeze_s + 4.0 + config.hold_s) / dt / config.record_every) + 16
     radii = np.array([r for b in item.bodies for r in b.radii_m])
     rec = _Recorder(n_est, len(radii))
-    tip_drop = _B + _C + _L2
+    geom = model.geometry()
+    tip_drop = geom.b + geom.c + geom.l2
     step = 0
     clock = time.perf_counter if time_stages else (lambda: 0.0)
     stages = dict.fromkeys(("sense", "friction", "control", "actuate", "step", "monitor", "record"), 0.0)
@@ -348,7 +349,8 @@ def _run(
         stages["control"] += c3 - c2
         stages["actuate"] += c4 - c3
         # --- monitoring
-        centre = item.grip_centre(world)
+        spheres = item.positions(world)  # every sphere; row 0 is the gripped one
+        centre = spheres[0]
         pen = max((c.penetration_m for c in contacts), default=0.0)
         if not math.isfinite(float(centre.sum()) + float(tau.sum()) + float(q.sum())):
             diverged_reason = f"non-finite state at t = {t:.4f} s"
@@ -374,7 +376,7 @@ def _run(
         if step % config.record_every == 0:
             cf = _finger_contact_summary(contacts)
             est = out.estimate
-            rec.add(item.positions(world)[:, [0, 2]], (
+            rec.add(spheres[:, [0, 2]], (
                 t, PHASES.index(phase), out.fn_ref_n, meas.grip_force_n,
                 sum(c.normal_force_n for c in contacts), out.gqm,
                 out.slip_raw[0], out.slip_raw[1], out.slip_filtered[0], out.slip_filtered[1],
