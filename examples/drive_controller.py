@@ -47,7 +47,7 @@ class StandInHardware:
         # real driver: joint encoders + velocities, the arm's palm position, the pad frames
         # (taxel pressures -> sdh_control.tactile.read_pad) sampled at the control rate
         meas, contacts = self.sensors.measure()
-        self.friction.update(contacts)  # simulator only: static / kinetic friction
+        self.friction.update(contacts, self.sensors.phalanx_states)  # simulator only: static / kinetic friction
         return meas
 
     def command(self, tau_nm: np.ndarray, palm_setpoint) -> None:

@@ -26,8 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics, perp
+from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
 from sdh_control.model import HandModel, PadPoint
+from sdh_control.planar_kernels import computed_torque_terms, finger_accelerations, grip_internal
 from sdh_control.validation import require_positive
 
 __all__ = [
@@ -41,15 +42,6 @@ __all__ = [
     "grip_internal_force",
     "max_grip_force",
 ]
-
-
-def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x = b``; least squares (minimum norm) when ``a`` is singular, e.g. a contact on a
-    proximal pad, whose point has no distal-joint column in the hand Jacobian."""
-    try:
-        return np.linalg.solve(a, b)
-    except np.linalg.LinAlgError:
-        return np.linalg.lstsq(a, b, rcond=None)[0]
 
 
 def wrap_angle(a: float) -> float:
@@ -159,18 +151,9 @@ def grip_internal_force(kin: GraspKinematics, fn_n: float) -> np.ndarray:
     space of the two-contact planar ``G``. For antipodal contacts (parallel pads) this is
     ``fn/2`` along each inward normal (thesis eq. 4-22); for pads that are not parallel it
     keeps the squeeze from pushing the item out of the grasp (a plain ``fn/2`` per normal would
-    then add a net force)."""
-    d = kin.points[1] - kin.points[0]
-    norm = math.hypot(d[0], d[2])
-    if norm < 1e-9:
-        raise ValueError("contact points coincide: no squeeze direction")
-    d = d / norm
-    f1 = kin.rotations[0][:, :2].T @ d  # finger 1 pushes towards finger 2
-    f2 = -(kin.rotations[1][:, :2].T @ d)
-    normal_sum = f1[0] + f2[0]
-    if normal_sum <= 1e-9:
-        raise ValueError("contacts face away from each other: no squeeze possible")
-    return np.concatenate((f1, f2)) * (fn_n / normal_sum)
+    then add a net force). Raises ValueError when the contacts coincide or face away from
+    each other."""
+    return grip_internal(kin.points, kin.rotations, float(fn_n))
 
 
 def _fgc_finger_accelerations(
@@ -183,16 +166,11 @@ def _fgc_finger_accelerations(
     """Finger joint accelerations that make the finger contact points accelerate with the
     object's material points (the time derivative of the fundamental grasping constraint,
     eq. 3-60): ``J qdd = a_contact - drift``, in contact-frame rows."""
-    rhs = np.empty(4)
-    for i, c in enumerate(kin.contacts):
-        r = kin.points[i] - kin.object_position
-        a_obj_point = (
-            np.array([obj_acc[0], 0.0, obj_acc[1]]) + obj_acc[2] * perp(r) - obj_omega**2 * r
-        )
-        a_rel = a_obj_point - model.point_drift(c.pad, kin.points[i])
-        rhs[2 * i : 2 * i + 2] = kin.rotations[i][:, :2].T @ a_rel
-    rhs -= kin.J_carriage @ carriage_acc
-    return _solve(kin.J, rhs)
+    motion = np.array([model.parent_frame_motion(c.pad) for c in kin.contacts])
+    return finger_accelerations(
+        kin.points, kin.rotations, kin.object_position, motion, obj_acc, float(obj_omega), kin.J,
+        kin.J_carriage, carriage_acc,
+    )
 
 
 class ComputedTorque:
@@ -289,19 +267,10 @@ class ComputedTorque:
             m = float(object_mass_kg)
             inertia = obj.inertia_kg_m2 * m / obj.mass_kg
             w_o = np.array([m * acc_cmd[0], m * (acc_cmd[1] - model.gravity_world[2]), inertia * acc_cmd[2]])
-        f_fingers = _solve(kin.J.T, tau_g)
-        wrench = kin.G @ f_fingers + w_o
-        g_pinv = kin.G_pinv
-        f_int = grip_internal_force(kin, fn_ref_n)
-        f_null = f_fingers - g_pinv @ (kin.G @ f_fingers)
-        tau_grip = kin.J.T @ f_int
-        tau = kin.J.T @ (g_pinv @ wrench) + tau_grip
-        f_object = g_pinv @ w_o + f_int
-        if self.compensate_finger_squeeze:
-            tau = tau + kin.J.T @ f_null
-        else:
-            f_object = f_object - f_null
-        tau_sat = np.clip(tau, -self._effort, self._effort)
+        tau_sat, tau, tau_grip, wrench, f_object = computed_torque_terms(
+            kin.J, kin.G, kin.G_pinv, kin.points, kin.rotations, tau_g, w_o, float(fn_ref_n),
+            self._effort, self.compensate_finger_squeeze,
+        )
         return CTResult(
             tau_nm=tau_sat,
             tau_unsaturated_nm=tau,

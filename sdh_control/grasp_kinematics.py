@@ -13,7 +13,6 @@ Appendix D, with the finger joints as columns.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -21,6 +20,7 @@ import numpy as np
 
 from sdh_control.grasp import GraspQuality, grasp_quality, isotropy_3
 from sdh_control.model import HandModel, PadPoint
+from sdh_control.planar_kernels import contact_kinematics, grasp_pinv, planar_grasp_matrix_fast
 
 __all__ = ["GraspKinematics", "grasp_kinematics", "perp"]
 
@@ -58,8 +58,7 @@ class GraspKinematics:
     def G_pinv(self) -> np.ndarray:
         """Moore-Penrose inverse of G (4 x 3): ``G^T (G G^T)^-1`` (G has full row rank for
         two distinct contacts)."""
-        g = self.G
-        return g.T @ np.linalg.inv(g @ g.T)
+        return grasp_pinv(self.G)
 
     @cached_property
     def H(self) -> np.ndarray:
@@ -84,36 +83,12 @@ class GraspKinematics:
         pos = np.asarray(object_position, dtype=float)
         return GraspKinematics(
             contacts=self.contacts, object_position=pos, points=self.points, rotations=self.rotations,
-            G=_planar_g(self.points - pos, self.rotations), J=self.J, J_carriage=self.J_carriage,
+            G=planar_grasp_matrix_fast(self.points - pos, self.rotations), J=self.J, J_carriage=self.J_carriage,
         )
 
     def grip_width(self) -> float:
         """Distance between the two contact points [m]."""
         return float(np.linalg.norm(self.points[1] - self.points[0]))
-
-
-def _planar_contact_rotation(normal: np.ndarray) -> np.ndarray:
-    """``contact_rotation`` for an in-plane unit normal without the input checks (hot path;
-    the pad normal comes from the model and is in the plane by construction)."""
-    nx, nz = float(normal[0]), float(normal[2])
-    norm = math.hypot(nx, nz)
-    nx, nz = nx / norm, nz / norm
-    # columns n = (nx, 0, nz), t = b x n = (-nz, 0, nx), b = (0, -1, 0)
-    return np.array([[nx, -nz, 0.0], [0.0, 0.0, -1.0], [nz, nx, 0.0]])
-
-
-def _planar_g(positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
-    """Planar grasp matrix (3 x 2k), same as ``planar_grasp_matrix`` (tested), without checks."""
-    k = len(positions)
-    g = np.empty((3, 2 * k))
-    for i in range(k):
-        px, pz = positions[i, 0], positions[i, 2]
-        for j in range(2):
-            fx, fz = rotations[i, 0, j], rotations[i, 2, j]
-            g[0, 2 * i + j] = fx
-            g[1, 2 * i + j] = fz
-            g[2, 2 * i + j] = px * fz - pz * fx
-    return g
 
 
 def grasp_kinematics(
@@ -132,20 +107,25 @@ def grasp_kinematics(
     """
     if contacts[0].finger != 1 or contacts[1].finger != 2:
         raise ValueError("contacts must be (a finger-1 pad point, a finger-2 pad point)")
-    points = np.array([model.pad_point_world(c) for c in contacts])
+    nv = model.nv
+    pad_rot = np.empty((2, 3, 3))
+    pad_pos = np.empty((2, 3))
+    local = np.empty((2, 3))
+    parent_jac = np.empty((2, 6, nv))
+    parent_pos = np.empty((2, 3))
+    for i, c in enumerate(contacts):
+        placement = model.placement(c.pad)
+        pad_rot[i] = placement.rotation
+        pad_pos[i] = placement.translation
+        local[i] = c.local
+        parent_jac[i], parent_pos[i] = model.parent_frame_jacobian(c.pad)
+    points, rotations, J, Jc = contact_kinematics(
+        pad_rot, pad_pos, local, parent_jac, parent_pos, model.finger_column_table, model.carriage_idx
+    )
     if object_position is None:
         object_position = 0.5 * (points[0] + points[1])
     object_position = np.asarray(object_position, dtype=float)
-    rotations = np.array([_planar_contact_rotation(model.pad_normal_world(c.pad)) for c in contacts])
-    G = _planar_g(points - object_position, rotations)
-    J = np.zeros((4, 4))
-    Jc = np.zeros((4, 2))
-    for i, c in enumerate(contacts):
-        jac = model.point_jacobian(c.pad, points[i])  # 3 x nv, world axes
-        in_contact = rotations[i][:, :2].T @ jac  # (normal, tangent) rows
-        cols = model.finger_columns(c.finger)
-        J[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = in_contact[:, cols]
-        Jc[2 * i : 2 * i + 2] = in_contact[:, model.carriage_idx]
+    G = planar_grasp_matrix_fast(points - object_position, rotations)
     return GraspKinematics(
         contacts=contacts,
         object_position=object_position,

@@ -197,6 +197,8 @@ class HandModel:
             effort_nm=self.model.effortLimit[fi],
         )
         self._geometry: FingerGeometry | None = None
+        #: (2, 2) velocity indices of each finger's (proximal, distal) joints
+        self.finger_column_table = np.array([self.finger_idx[0:2], self.finger_idx[2:4]])
         self._q = pin.neutral(self.model)
         self._v = np.zeros(self.nv)
         self.update(self._q, self._v)
@@ -262,10 +264,24 @@ class HandModel:
     def point_jacobian(self, pad: str, point_world: np.ndarray) -> np.ndarray:
         """Linear-velocity Jacobian (3 x nv, world axes) of the material point of the pad's
         phalanx that is at ``point_world`` [m] now: ``v_point = J v``."""
-        fid = self._pad_parent_frame[pad]
-        jac = pin.getFrameJacobian(self.model, self.data, fid, _LWA)
-        r = np.asarray(point_world, dtype=float) - self.data.oMf[fid].translation
+        jac, origin = self.parent_frame_jacobian(pad)
+        r = np.asarray(point_world, dtype=float) - origin
         return jac[:3] - pin.skew(r) @ jac[3:]
+
+    def parent_frame_jacobian(self, pad: str) -> tuple[np.ndarray, np.ndarray]:
+        """6 x nv world-aligned Jacobian (linear rows first) of the frame of the pad's phalanx,
+        and that frame's world position [m] (after :meth:`update`)."""
+        fid = self._pad_parent_frame[pad]
+        return pin.getFrameJacobian(self.model, self.data, fid, _LWA), self.data.oMf[fid].translation
+
+    def parent_frame_motion(self, pad: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """World position [m], linear and angular velocity [m/s, rad/s] and the zero-joint-
+        acceleration (linear, angular) acceleration of the frame of the pad's phalanx, world
+        aligned, spatial convention (after :meth:`update` with ``v``); see :meth:`point_drift`."""
+        fid = self._pad_parent_frame[pad]
+        vel = pin.getFrameVelocity(self.model, self.data, fid, _LWA)
+        acc = pin.getFrameAcceleration(self.model, self.data, fid, _LWA)
+        return self.data.oMf[fid].translation, vel.linear, vel.angular, acc.linear, acc.angular
 
     def point_velocity(self, pad: str, point_world: np.ndarray) -> np.ndarray:
         """World velocity [m/s] of that material point (after :meth:`update` with ``v``)."""
@@ -274,13 +290,10 @@ class HandModel:
     def point_drift(self, pad: str, point_world: np.ndarray) -> np.ndarray:
         """Classical acceleration [m/s^2] of the material point for zero joint acceleration,
         i.e. ``Jdot v`` (after :meth:`update` with ``v``)."""
-        fid = self._pad_parent_frame[pad]
-        r = np.asarray(point_world, dtype=float) - self.data.oMf[fid].translation
-        vel = pin.getFrameVelocity(self.model, self.data, fid, _LWA)
-        acc = pin.getFrameAcceleration(self.model, self.data, fid, _LWA)
-        w, alpha = vel.angular, acc.angular
-        v_point = vel.linear + cross3(w, r)
-        return acc.linear + cross3(alpha, r) + cross3(w, v_point)
+        origin, v_lin, w, a_lin, alpha = self.parent_frame_motion(pad)
+        r = np.asarray(point_world, dtype=float) - origin
+        v_point = v_lin + cross3(w, r)
+        return a_lin + cross3(alpha, r) + cross3(w, v_point)
 
     # -------------------------------------------------------------- dynamics
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:

@@ -16,10 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 import pybullet as pb
 
-from sdh_control.model import cross3
 from sim.sensors import TrueContact
 from sim.world import World
 
@@ -71,28 +69,53 @@ class FrictionSwitch:
             world.set_link_friction(world.gripper.body_id, link, self.model.mu_static / self.item_lateral)
 
     @staticmethod
-    def _point_velocity(state: tuple, point: np.ndarray) -> np.ndarray:
-        """Velocity of a material point from a link state (COM velocity and angular rate)."""
-        return np.asarray(state[6]) + cross3(state[7], (point - np.asarray(state[0])).tolist())
+    def _point_velocity(state: tuple, point) -> tuple[float, float, float]:
+        """Velocity of a material point from a pybullet link state (COM position and velocity,
+        angular rate): ``v + w x (p - c)`` [m/s], in plain floats (3-vectors are too small for
+        numpy to pay off)."""
+        c, v, w = state[0], state[6], state[7]
+        rx, ry, rz = point[0] - c[0], point[1] - c[1], point[2] - c[2]
+        return (
+            v[0] + w[1] * rz - w[2] * ry,
+            v[1] + w[2] * rx - w[0] * rz,
+            v[2] + w[0] * ry - w[1] * rx,
+        )
 
-    def update(self, contacts: list[TrueContact]) -> None:
-        """Re-evaluate every phalanx from this step's contacts; switch where needed."""
+    def update(self, contacts: list[TrueContact], phalanx_states: dict[str, tuple] | None = None) -> None:
+        """Re-evaluate every phalanx from this step's contacts; switch where needed.
+
+        ``phalanx_states``: this step's pybullet link state (with velocities) of each phalanx
+        or of a frame fixed to it, by phalanx link name (e.g. ``PadSensors.phalanx_states``);
+        queried when omitted."""
         world = self.world
-        speeds = {name: 0.0 for name in self.kinetic}
+        cid = world.cid
+        speeds = dict.fromkeys(self.kinetic, 0.0)
         if contacts:
-            links = list(world.phalanx_links.values())
-            finger_states = dict(zip(world.phalanx_links, pb.getLinkStates(
-                world.gripper.body_id, links, computeLinkVelocity=1, physicsClientId=world.cid)))
-            item_states: dict[tuple[int, int], tuple] = {}
+            if phalanx_states is None:
+                links = list(world.phalanx_links.values())
+                phalanx_states = dict(zip(world.phalanx_links, pb.getLinkStates(
+                    world.gripper.body_id, links, computeLinkVelocity=1, physicsClientId=cid)))
+            wanted: dict[int, list[int]] = {}
+            for c in contacts:
+                links = wanted.setdefault(c.body_id, [])
+                if c.link not in links:
+                    links.append(c.link)
+            item_states = {
+                (body, link): st
+                for body, links in wanted.items()
+                for link, st in zip(links, pb.getLinkStates(body, links, computeLinkVelocity=1, physicsClientId=cid))
+            }
         for c in contacts:
-            key = (c.body_id, c.link)
-            if key not in item_states:
-                item_states[key] = pb.getLinkState(c.body_id, c.link, computeLinkVelocity=1, physicsClientId=world.cid)
-            v_finger = self._point_velocity(finger_states[c.phalanx], c.point)
-            v_item = self._point_velocity(item_states[key], c.point)
-            rel = v_finger - v_item
-            rel -= (rel @ c.normal) * c.normal
-            speeds[c.phalanx] = max(speeds[c.phalanx], float(np.linalg.norm(rel)))
+            p = c.point
+            vf = self._point_velocity(phalanx_states[c.phalanx], p)
+            vi = self._point_velocity(item_states[(c.body_id, c.link)], p)
+            n = c.normal
+            rx, ry, rz = vf[0] - vi[0], vf[1] - vi[1], vf[2] - vi[2]
+            rn = rx * n[0] + ry * n[1] + rz * n[2]
+            rx, ry, rz = rx - rn * n[0], ry - rn * n[1], rz - rn * n[2]
+            speed = math.sqrt(rx * rx + ry * ry + rz * rz)
+            if speed > speeds[c.phalanx]:
+                speeds[c.phalanx] = speed
         m = self.model
         for name, speed in speeds.items():
             self.slip_speed[name] = speed

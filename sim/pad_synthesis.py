@@ -3,7 +3,8 @@
 pybullet reports one contact point per finger-item pair, with a normal force and a penetration
 and no spatial distribution (SPEC section 7, measured facts). A real pad measures a pressure
 field; this module makes one, so the controller can use the same ``read_pad`` path as with a
-real SDH. Pure numpy; lives in ``sim`` because it stands in for the physical sensor.
+real SDH. Lives in ``sim`` because it stands in for the physical sensor; the taxel integration is
+compiled (:mod:`sim.pad_kernel`).
 
 Model
 -----
@@ -43,6 +44,7 @@ from numpy.typing import NDArray
 
 from sdh_control.tactile import PadGeometry
 from sdh_control.validation import require_finite, require_nonnegative, require_positive
+from sim.pad_kernel import GL_NODES, GL_WEIGHTS, taxel_integrals_into
 
 __all__ = [
     "MIN_PATCH_RADIUS_PITCHES",
@@ -56,7 +58,6 @@ __all__ = [
 MIN_PATCH_RADIUS_PITCHES: float = 0.75
 """Default floor on the patch radius, in taxel pitches (see the module docstring)."""
 
-_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
 """Gauss-Legendre rule per smooth piece (exact for the full-chord polynomial a^2 - x^2)."""
 
 
@@ -148,53 +149,6 @@ def contact_patch_radius(
     return max(math.sqrt(max(d * (2.0 * r - d), 0.0)), floor)
 
 
-def _taxel_integrals(
-    geometry: PadGeometry, u: float, v: float, a: float
-) -> NDArray[np.float64]:
-    """(rows, cols) integrals of ``sqrt(a^2 - r^2)`` over each taxel's square [m^3]."""
-    n_rows = geometry.rows
-    out = np.zeros((n_rows, geometry.cols))
-    lo = max(u - a, 0.0)
-    hi = min(u + a, geometry.length_m)
-    if not hi > lo or v - a >= geometry.width_m or v + a <= 0.0:
-        return out
-    a2 = a * a
-    dv = geometry.v_edges_m - v  # column edges relative to the patch centre
-    dv2 = dv * dv
-    du = np.sqrt(a2 - dv2[dv2 < a2])  # where the patch boundary crosses a column edge
-    # Pieces on which the integrand is smooth: split at taxel rows, patch ends and crossings.
-    breaks = np.concatenate((geometry.u_edges_m, (lo, hi), u - du, u + du))
-    breaks = breaks[(breaks >= lo) & (breaks <= hi)]
-    breaks.sort()
-    half = 0.5 * (breaks[1:] - breaks[:-1])
-    keep = half > 1e-12 * a
-    half = half[keep]
-    mid = breaks[:-1][keep] + half
-    rows = (mid * (1.0 / geometry.pitch_m)).astype(np.intp)
-    np.minimum(rows, n_rows - 1, out=rows)
-    x = mid[:, None] + half[:, None] * _GL_NODES - u  # (K, S) nodes relative to the centre
-    w2 = (a2 - x * x)[:, :, None]  # squared half-chord across the pad at each node
-    np.maximum(w2, 0.0, out=w2)
-    w = np.sqrt(w2)
-    t = np.minimum(np.maximum(dv, -w), w)  # (K, S, cols + 1) edges clipped to the chord
-    s = w2 - t * t
-    np.maximum(s, 0.0, out=s)
-    np.sqrt(s, out=s)
-    prim = w2 * np.arctan2(t, s)  # 2 * int_0^t sqrt(w^2 - y^2) dy = t s + w^2 asin(t / w)
-    prim += t * s
-    chord = prim[:, :, 1:] - prim[:, :, :-1]
-    piece = np.matmul((half[:, None] * _GL_WEIGHTS)[:, None, :], chord)[:, 0, :]
-    # the pieces come in row order (the breaks are sorted): sum each row's run at once
-    # (np.add.at is ~10x slower on these small arrays)
-    change = np.empty(rows.shape[0], dtype=bool)
-    change[0] = True
-    np.not_equal(rows[1:], rows[:-1], out=change[1:])
-    starts = np.flatnonzero(change)
-    out[rows[starts]] = np.add.reduceat(piece, starts, axis=0)
-    out *= 0.5
-    return out
-
-
 def synthesise_patch(
     geometry: PadGeometry,
     u_m: float,
@@ -251,11 +205,12 @@ def synthesise_patch(
         raise ValueError(
             f"out must be a float64 array of shape {(geometry.rows, geometry.cols)}"
         )
-    integrals = _taxel_integrals(geometry, u, v, a)
-    total = float(integrals.sum())
+    total = taxel_integrals_into(
+        out, geometry.u_edges_m, geometry.v_edges_m, geometry.pitch_m, u, v, a, GL_NODES, GL_WEIGHTS
+    )
     fraction = min(total / (2.0 * math.pi * a**3 / 3.0), 1.0)
     if total > 0.0 and f > 0.0:
-        np.multiply(integrals, f / (total * geometry.taxel_area_m2), out=out)
+        out *= f / (total * geometry.taxel_area_m2)
     else:
         out.fill(0.0)
     if noise is not None and not noise.is_ideal:

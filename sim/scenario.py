@@ -277,7 +277,7 @@ def _run(
         c0 = clock()
         meas, contacts = sensors.measure()
         c1 = clock()
-        friction.update(contacts)
+        friction.update(contacts, sensors.phalanx_states)
         c2 = clock()
         stages["sense"] += c1 - c0
         stages["friction"] += c2 - c1

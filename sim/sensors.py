@@ -9,6 +9,7 @@ kept as ground truth (:class:`TrueContact`) for the metrics.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,47 +81,75 @@ class PadSensors:
         self._scratch = {pad: np.zeros(PAD_GEOMETRY[pad].shape) for pad in PAD_FRAMES}
         self._pad_links = [self._pad_link[pad] for pad in PAD_FRAMES]
         self._empty = read_pad(DISTAL_PAD, np.zeros(DISTAL_PAD.shape))
+        self._pad_phalanx = {pad: phalanx for phalanx, pad in self._phalanx_pad.items()}
+        #: this step's pybullet link state (with velocities) of each phalanx, by link name
+        self.phalanx_states: dict[str, tuple] = {}
+
+    def _pad_link_states(self) -> tuple:
+        """pybullet link states of the four pad frames with velocities (one batched query)."""
+        world = self.world
+        return pb.getLinkStates(
+            world.gripper.body_id, self._pad_links, computeLinkVelocity=1, computeForwardKinematics=1,
+            physicsClientId=world.cid,
+        )
 
     def pad_frames(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """World position and rotation of each pad frame, from pybullet (one batched query)."""
-        world = self.world
-        states = pb.getLinkStates(
-            world.gripper.body_id, self._pad_links, computeForwardKinematics=1, physicsClientId=world.cid
-        )
         return {
             pad: (np.asarray(st[4]), np.asarray(pb.getMatrixFromQuaternion(st[5])).reshape(3, 3))
-            for pad, st in zip(PAD_FRAMES, states)
+            for pad, st in zip(PAD_FRAMES, self._pad_link_states())
         }
 
-    def true_contacts(self, frames: dict[str, tuple[np.ndarray, np.ndarray]] | None = None) -> list[TrueContact]:
-        """Every gripper contact with positive normal force, with pad coordinates."""
+    def true_contacts(self, states: tuple | None = None) -> list[TrueContact]:
+        """Every gripper contact with positive normal force, with pad coordinates.
+
+        ``states``: this step's pad link states (:meth:`_pad_link_states`), queried if omitted.
+        Each phalanx's link state (its pad frame's, the same rigid body) is kept in
+        ``self.phalanx_states`` for the friction switch."""
         world = self.world
-        frames = self.pad_frames() if frames is None else frames
+        cid = world.cid
+        states = self._pad_link_states() if states is None else states
+        frames = {}
+        for pad, st in zip(PAD_FRAMES, states):
+            frames[pad] = (st[4], pb.getMatrixFromQuaternion(st[5], physicsClientId=cid))
+            self.phalanx_states[self._pad_phalanx[pad]] = st
+        static = world.static_body_ids
+        link_to_phalanx = world.link_to_phalanx
         out: list[TrueContact] = []
-        for c in world.gripper_contacts():
-            if c.normal_force_n <= 0.0 or c.body_b in world.static_body_ids:
+        for c in pb.getContactPoints(bodyA=world.gripper.body_id, physicsClientId=cid):
+            force = c[9]
+            if force <= 0.0 or c[2] in static:
                 continue
-            phalanx = world.link_to_phalanx.get(c.link_a)
+            phalanx = link_to_phalanx.get(c[3])
             if phalanx is None:
                 continue
             pad = self._phalanx_pad[phalanx]
-            origin, rot = frames[pad]
-            local = rot.T @ (c.position_on_a - origin)
-            on_face = float(-c.normal_on_b @ rot[:, 0]) >= _MIN_NORMAL_ALIGNMENT
+            (ox, oy, oz), m = frames[pad]
+            p = c[5]
+            n = c[7]
+            # pad frame axes are the rotation's columns: x = inward normal, y along, z across
+            on_face = -(n[0] * m[0] + n[1] * m[3] + n[2] * m[6]) >= _MIN_NORMAL_ALIGNMENT
+            if on_face:
+                dx, dy, dz = p[0] - ox, p[1] - oy, p[2] - oz
+                u = dx * m[1] + dy * m[4] + dz * m[7]
+                v = dx * m[2] + dy * m[5] + dz * m[8]
+            else:
+                u = v = math.nan
+            f1, d1, f2, d2 = c[10], c[11], c[12], c[13]
             out.append(
                 TrueContact(
                     phalanx=phalanx,
                     pad=pad if on_face else None,
-                    u_m=float(local[1]) if on_face else float("nan"),
-                    v_m=float(local[2]) if on_face else float("nan"),
-                    normal_force_n=c.normal_force_n,
-                    penetration_m=c.penetration_m,
-                    body_id=c.body_b,
-                    link=c.link_b,
-                    radius_m=float(self.radius_of(c.body_b, c.link_b)),
-                    point=c.position_on_a,
-                    normal=c.normal_on_b,
-                    friction_n=c.tangential_force,
+                    u_m=u,
+                    v_m=v,
+                    normal_force_n=force,
+                    penetration_m=max(0.0, -c[8]),
+                    body_id=c[2],
+                    link=c[4],
+                    radius_m=float(self.radius_of(c[2], c[4])),
+                    point=np.array(p),
+                    normal=np.array(n),
+                    friction_n=np.array([f1 * d1[i] + f2 * d2[i] for i in range(3)]),
                 )
             )
         return out

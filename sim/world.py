@@ -483,9 +483,8 @@ class World:
 
     def sphere_positions(self, item: PlanarBody) -> np.ndarray:
         """World centres of an item's spheres [m] (n, 3)."""
-        return np.array(
-            [pb.getLinkState(item.body_id, l, physicsClientId=self.cid)[0] for l in item.shape_links]
-        )
+        states = pb.getLinkStates(item.body_id, list(item.shape_links), physicsClientId=self.cid)
+        return np.array([s[0] for s in states])
 
     def reset_body(self, item: PlanarBody, x: float = 0.0, z: float = 0.0) -> None:
         """Put a planar body at ``origin + (x, 0, z)`` at rest."""

@@ -50,7 +50,7 @@ class Pinch:
     def step(self, palm=None, palm_vel=(0.0, 0.0)):
         w = self.world
         meas, contacts = self.sensors.measure()
-        self.friction.update(contacts)
+        self.friction.update(contacts, self.sensors.phalanx_states)
         q, v = meas.q, meas.v
         MODEL.update(q, v)
         tau = MODEL.gravity(q)[FI] + 20.0 * (self.q_ref - q[FI]) - 0.06 * v[FI]

@@ -1,0 +1,294 @@
+"""Compiled (numba) fixed-size linear algebra of the planar two-finger grasp.
+
+The control loop evaluates the same few 2x2, 3x3 and 4x4 products every tick; in numpy each
+costs a microsecond or more of call overhead, which made the controller several times slower
+than the physics step. These kernels do the arithmetic of :mod:`sdh_control.grasp_kinematics`
+and :mod:`sdh_control.computed_torque` in explicit loops, compiled once and cached on disk.
+They take plain arrays (Pinocchio's placements and Jacobians, the contact frames) and return
+plain arrays; the modules above keep the meaning, the checks and the result types, and the
+tests check these kernels against numpy and Pinocchio (``tests/test_planar_kernels.py``).
+
+Shapes: two contacts (finger 1, finger 2); world axes (x, y, z) with the plane x-z; contact
+frame columns (normal, tangent, binormal); the hand Jacobian ``J`` (4 x 4) is block diagonal,
+one 2 x 2 block (normal, tangent rows x proximal, distal columns) per finger, which is what
+makes the solves below closed-form.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = [
+    "contact_kinematics",
+    "planar_grasp_matrix_fast",
+    "grasp_pinv",
+    "solve_block_diagonal",
+    "point_drifts",
+    "finger_accelerations",
+    "grip_internal",
+    "computed_torque_terms",
+]
+
+_JIT = dict(cache=True, nogil=True)
+
+
+@numba.njit(**_JIT)
+def _mv(A, x):
+    """``A x`` in loops (numba's ``@`` would need scipy's BLAS)."""
+    out = np.zeros(A.shape[0])
+    for r in range(A.shape[0]):
+        acc = 0.0
+        for c in range(A.shape[1]):
+            acc += A[r, c] * x[c]
+        out[r] = acc
+    return out
+
+
+@numba.njit(**_JIT)
+def _mtv(A, x):
+    """``A^T x`` in loops."""
+    out = np.zeros(A.shape[1])
+    for c in range(A.shape[1]):
+        acc = 0.0
+        for r in range(A.shape[0]):
+            acc += A[r, c] * x[r]
+        out[c] = acc
+    return out
+
+
+@numba.njit(**_JIT)
+def contact_kinematics(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carriage):
+    """Contact points, contact frames and the planar hand Jacobians of two pad points.
+
+    Parameters
+    ----------
+    pad_rot, pad_pos: world rotation (2, 3, 3) and position (2, 3) [m] of each pad frame.
+    local: each contact point in its pad frame [m] (2, 3).
+    parent_jac: 6 x nv world-aligned Jacobian of each pad's parent frame (2, 6, nv), linear
+        rows first; parent_pos: that frame's world position [m] (2, 3).
+    cols: velocity indices of each finger's (proximal, distal) joints (2, 2).
+    carriage: velocity indices of the carriage (x, z) joints (2,).
+
+    Returns ``points`` (2, 3) [m], ``rotations`` (2, 3, 3) (columns: inward normal
+    ``(nx, 0, nz)``, tangent ``(-nz, 0, nx)``, binormal ``(0, -1, 0)``), ``J`` (4, 4) and
+    ``J_carriage`` (4, 2), rows (n1, t1, n2, t2).
+    """
+    points = np.empty((2, 3))
+    rotations = np.zeros((2, 3, 3))
+    J = np.zeros((4, 4))
+    Jc = np.zeros((4, 2))
+    nv = parent_jac.shape[2]
+    for i in range(2):
+        for a in range(3):
+            points[i, a] = (
+                pad_rot[i, a, 0] * local[i, 0] + pad_rot[i, a, 1] * local[i, 1]
+                + pad_rot[i, a, 2] * local[i, 2] + pad_pos[i, a]
+            )
+        nx = pad_rot[i, 0, 0]
+        nz = pad_rot[i, 2, 0]
+        norm = math.hypot(nx, nz)
+        nx /= norm
+        nz /= norm
+        rotations[i, 0, 0] = nx
+        rotations[i, 2, 0] = nz
+        rotations[i, 0, 1] = -nz
+        rotations[i, 2, 1] = nx
+        rotations[i, 1, 2] = -1.0
+        rx = points[i, 0] - parent_pos[i, 0]
+        ry = points[i, 1] - parent_pos[i, 1]
+        rz = points[i, 2] - parent_pos[i, 2]
+        for k in range(nv):
+            # linear velocity of the material point: v_frame + w x r = v - r x w
+            wx, wy, wz = parent_jac[i, 3, k], parent_jac[i, 4, k], parent_jac[i, 5, k]
+            vx = parent_jac[i, 0, k] + wy * rz - wz * ry
+            vz = parent_jac[i, 2, k] + wx * ry - wy * rx
+            vn = nx * vx + nz * vz
+            vt = -nz * vx + nx * vz
+            for j in range(2):
+                if k == cols[i, j]:
+                    J[2 * i, 2 * i + j] = vn
+                    J[2 * i + 1, 2 * i + j] = vt
+                if k == carriage[j]:
+                    Jc[2 * i, j] = vn
+                    Jc[2 * i + 1, j] = vt
+    return points, rotations, J, Jc
+
+
+@numba.njit(**_JIT)
+def planar_grasp_matrix_fast(positions, rotations):
+    """Planar grasp matrix (3 x 2k), rows (x, z, rot), of contacts at ``positions`` (k, 3)
+    relative to the object origin with frames ``rotations`` (k, 3, 3); the same as
+    :func:`sdh_control.grasp.planar_grasp_matrix`, without input checks."""
+    k = positions.shape[0]
+    g = np.empty((3, 2 * k))
+    for i in range(k):
+        px = positions[i, 0]
+        pz = positions[i, 2]
+        for j in range(2):
+            fx = rotations[i, 0, j]
+            fz = rotations[i, 2, j]
+            g[0, 2 * i + j] = fx
+            g[1, 2 * i + j] = fz
+            g[2, 2 * i + j] = px * fz - pz * fx
+    return g
+
+
+@numba.njit(**_JIT)
+def grasp_pinv(G):
+    """Moore-Penrose inverse ``G^T (G G^T)^-1`` of a full-row-rank 3 x n matrix (n x 3), the
+    3 x 3 inverse by its adjugate. Raises ValueError when ``G G^T`` is singular."""
+    n = G.shape[1]
+    a = np.zeros((3, 3))
+    for r in range(3):
+        for c in range(3):
+            acc = 0.0
+            for k in range(n):
+                acc += G[r, k] * G[c, k]
+            a[r, c] = acc
+    c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
+    c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
+    c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
+    det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
+    scale = abs(a[0, 0] * a[1, 1] * a[2, 2]) + 1e-300
+    if not abs(det) > 1e-14 * scale:
+        raise ValueError("G G^T is singular: the contacts do not span the plane's wrenches")
+    inv = np.empty((3, 3))
+    inv[0, 0] = c00
+    inv[1, 0] = c01
+    inv[2, 0] = c02
+    inv[0, 1] = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
+    inv[1, 1] = a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]
+    inv[2, 1] = a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]
+    inv[0, 2] = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
+    inv[1, 2] = a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]
+    inv[2, 2] = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+    inv /= det
+    out = np.empty((n, 3))
+    for r in range(n):
+        for c in range(3):
+            out[r, c] = G[0, r] * inv[0, c] + G[1, r] * inv[1, c] + G[2, r] * inv[2, c]
+    return out
+
+
+@numba.njit(**_JIT)
+def solve_block_diagonal(A, b, transpose):
+    """Solve ``A x = b`` (or ``A^T x = b``) for a 4 x 4 matrix made of two 2 x 2 diagonal
+    blocks (the planar two-finger hand Jacobian). A singular block (a contact on a proximal
+    pad has no distal column) gets the minimum-norm least-squares solution, ``A^+ b`` with
+    ``A^+ = A^T / |A|_F^2`` for a rank-one block and 0 for a zero block, as numpy's
+    ``lstsq`` would give."""
+    x = np.zeros(4)
+    for i in range(2):
+        o = 2 * i
+        a, bb, c, d = A[o, o], A[o, o + 1], A[o + 1, o], A[o + 1, o + 1]
+        if transpose:
+            bb, c = c, bb
+        r0, r1 = b[o], b[o + 1]
+        det = a * d - bb * c
+        fro = a * a + bb * bb + c * c + d * d
+        if abs(det) > 1e-12 * fro:
+            x[o] = (d * r0 - bb * r1) / det
+            x[o + 1] = (a * r1 - c * r0) / det
+        elif fro > 0.0:
+            x[o] = (a * r0 + c * r1) / fro
+            x[o + 1] = (bb * r0 + d * r1) / fro
+    return x
+
+
+@numba.njit(**_JIT)
+def _cross(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@numba.njit(**_JIT)
+def point_drifts(motion, points):
+    """Classical acceleration at zero joint acceleration (``Jdot v``) [m/s^2] (2, 3) of the
+    finger material point at each of ``points`` (2, 3), from its phalanx frame's ``motion``
+    (2, 5, 3): world position, linear and angular velocity, and Pinocchio's spatial (linear,
+    angular) drift acceleration, world aligned (:meth:`HandModel.parent_frame_motion`):
+    ``a + alpha x r + w x (v + w x r)``, ``r`` from the frame origin to the point."""
+    out = np.empty((2, 3))
+    for i in range(2):
+        r = points[i] - motion[i, 0]
+        w = motion[i, 2]
+        v_point = motion[i, 1] + _cross(w, r)
+        out[i] = motion[i, 3] + _cross(motion[i, 4], r) + _cross(w, v_point)
+    return out
+
+
+@numba.njit(**_JIT)
+def finger_accelerations(points, rotations, object_position, motion, acc_cmd, omega, J, Jc, carriage_acc):
+    """Finger joint accelerations (4,) that make each contact point accelerate with the
+    object's material point there (time derivative of the grasping constraint, eq. 3-60):
+    ``J qdd = R^T (a_o + alpha perp(r) - omega^2 r - drift) - J_carriage a_c`` in contact
+    rows; ``drift`` is each finger point's acceleration at zero joint acceleration
+    (:func:`point_drifts` of the phalanx frames' ``motion``), ``acc_cmd`` the object's
+    (x, z, rot) acceleration, ``omega`` its rate [rad/s]."""
+    rhs = np.empty(4)
+    w2 = omega * omega
+    drift = point_drifts(motion, points)
+    for i in range(2):
+        rx = points[i, 0] - object_position[0]
+        rz = points[i, 2] - object_position[2]
+        ax = acc_cmd[0] - acc_cmd[2] * rz - w2 * rx - drift[i, 0]
+        ay = -w2 * (points[i, 1] - object_position[1]) - drift[i, 1]
+        az = acc_cmd[1] + acc_cmd[2] * rx - w2 * rz - drift[i, 2]
+        for j in range(2):
+            rhs[2 * i + j] = rotations[i, 0, j] * ax + rotations[i, 1, j] * ay + rotations[i, 2, j] * az
+    for r in range(4):
+        rhs[r] -= Jc[r, 0] * carriage_acc[0] + Jc[r, 1] * carriage_acc[1]
+    return solve_block_diagonal(J, rhs, False)
+
+
+@numba.njit(**_JIT)
+def grip_internal(points, rotations, fn_n):
+    """Planar contact forces (n1, t1, n2, t2) [N] of a pure squeeze of total normal force
+    ``fn_n`` along the line joining the two contacts (see
+    :func:`sdh_control.computed_torque.grip_internal_force`)."""
+    dx = points[1, 0] - points[0, 0]
+    dz = points[1, 2] - points[0, 2]
+    norm = math.hypot(dx, dz)
+    if norm < 1e-9:
+        raise ValueError("contact points coincide: no squeeze direction")
+    dx /= norm
+    dz /= norm
+    f = np.empty(4)
+    f[0] = rotations[0, 0, 0] * dx + rotations[0, 2, 0] * dz
+    f[1] = rotations[0, 0, 1] * dx + rotations[0, 2, 1] * dz
+    f[2] = -(rotations[1, 0, 0] * dx + rotations[1, 2, 0] * dz)
+    f[3] = -(rotations[1, 0, 1] * dx + rotations[1, 2, 1] * dz)
+    normal_sum = f[0] + f[2]
+    if normal_sum <= 1e-9:
+        raise ValueError("contacts face away from each other: no squeeze possible")
+    f *= fn_n / normal_sum
+    return f
+
+
+@numba.njit(**_JIT)
+def computed_torque_terms(J, G, G_pinv, points, rotations, tau_g, w_o, fn_n, effort, compensate):
+    """The torque side of the computed-torque law (eq. 4-21, 4-22), RNEA-based.
+
+    ``tau_g`` (4,): finger torques of the hand's own motion (RNEA); ``w_o`` (3,): the object
+    wrench ``M_o a + N_o``. Returns ``(tau_sat, tau, tau_grip, wrench, f_object)``: torques
+    after and before saturation at ``effort`` [N m], the grip part ``J^T f_int``, the object
+    wrench ``F~ = G J^-T tau_g + W_o`` and the contact forces on the object [N]. With
+    ``compensate`` the null-space part of the fingers' own load is cancelled (default law).
+    """
+    f_fingers = solve_block_diagonal(J, tau_g, True)
+    wrench = _mv(G, f_fingers) + w_o
+    f_int = grip_internal(points, rotations, fn_n)
+    f_null = f_fingers - _mv(G_pinv, _mv(G, f_fingers))
+    tau_grip = _mtv(J, f_int)
+    tau = _mtv(J, _mv(G_pinv, wrench)) + tau_grip
+    f_object = _mv(G_pinv, w_o) + f_int
+    if compensate:
+        tau = tau + _mtv(J, f_null)
+    else:
+        f_object = f_object - f_null
+    tau_sat = np.empty(4)
+    for k in range(4):
+        tau_sat[k] = min(max(tau[k], -effort[k]), effort[k])
+    return tau_sat, tau, tau_grip, wrench, f_object

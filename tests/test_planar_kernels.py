@@ -1,0 +1,105 @@
+"""The compiled planar-grasp kernels against numpy and Pinocchio (sdh_control.planar_kernels)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sdh_control.model import HandModel, PadPoint
+from sdh_control.planar_kernels import (
+    contact_kinematics,
+    grasp_pinv,
+    planar_grasp_matrix_fast,
+    point_drifts,
+    solve_block_diagonal,
+)
+
+
+@pytest.fixture(scope="module")
+def hand() -> HandModel:
+    return HandModel()
+
+
+def _block_diagonal(rng: np.random.Generator) -> np.ndarray:
+    a = np.zeros((4, 4))
+    a[:2, :2] = rng.normal(size=(2, 2))
+    a[2:, 2:] = rng.normal(size=(2, 2))
+    return a
+
+
+@pytest.mark.parametrize("transpose", [False, True])
+def test_block_solve_equals_numpy_solve(transpose) -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        a, b = _block_diagonal(rng), rng.normal(size=4)
+        ref = np.linalg.solve(a.T if transpose else a, b)
+        np.testing.assert_allclose(solve_block_diagonal(a, b, transpose), ref, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("transpose", [False, True])
+def test_singular_block_gets_numpy_lstsq_minimum_norm(transpose) -> None:
+    """A contact on a proximal pad: the distal column is zero (rank one); and a zero block."""
+    rng = np.random.default_rng(4)
+    for _ in range(100):
+        a, b = _block_diagonal(rng), rng.normal(size=4)
+        a[:, 1] = 0.0  # finger 1: rank one
+        if rng.random() < 0.3:
+            a[2:, 2:] = 0.0  # finger 2: nothing
+        m = a.T if transpose else a
+        ref = np.linalg.lstsq(m, b, rcond=None)[0]
+        np.testing.assert_allclose(solve_block_diagonal(a, b, transpose), ref, atol=1e-12)
+
+
+def test_grasp_pinv_is_moore_penrose_and_rejects_rank_deficient_g() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        g = rng.normal(size=(3, 4))
+        np.testing.assert_allclose(grasp_pinv(g), np.linalg.pinv(g), rtol=1e-9, atol=1e-12)
+    with pytest.raises(ValueError, match="singular"):
+        grasp_pinv(np.array([[1.0, 0, 1, 0], [0, 1.0, 0, 1], [0, 0, 0, 0]]))
+
+
+def _contacts() -> tuple[PadPoint, PadPoint]:
+    return PadPoint("f1_distal_pad", 0.021, 0.0102), PadPoint("f2_proximal_pad", 0.030, 0.0102)
+
+
+def test_contact_kinematics_equal_pinocchio_point_jacobians(hand) -> None:
+    """Points, frames and the contact-row Jacobians equal HandModel's (Pinocchio) per point."""
+    rng = np.random.default_rng(6)
+    contacts = _contacts()
+    for _ in range(20):
+        q = hand.configuration((rng.uniform(-0.1, 0.1), rng.uniform(0.1, 0.4)), rng.uniform(-0.6, 0.6, 4))
+        hand.update(q)
+        rot = np.array([hand.placement(c.pad).rotation for c in contacts])
+        pos = np.array([hand.placement(c.pad).translation for c in contacts])
+        local = np.array([c.local for c in contacts])
+        jac, origin = zip(*(hand.parent_frame_jacobian(c.pad) for c in contacts))
+        points, rotations, J, Jc = contact_kinematics(
+            rot, pos, local, np.array(jac), np.array(origin), hand.finger_column_table, hand.carriage_idx
+        )
+        for i, c in enumerate(contacts):
+            np.testing.assert_allclose(points[i], hand.pad_point_world(c), atol=1e-15)
+            n = hand.pad_normal_world(c.pad)
+            np.testing.assert_allclose(rotations[i][:, 0], n / np.linalg.norm(n), atol=1e-12)  # y dropped: planar
+            np.testing.assert_allclose(np.cross(rotations[i][:, 0], rotations[i][:, 1]), rotations[i][:, 2], atol=1e-15)
+            rows = rotations[i][:, :2].T @ hand.point_jacobian(c.pad, points[i])
+            np.testing.assert_allclose(J[2 * i : 2 * i + 2, 2 * i : 2 * i + 2], rows[:, hand.finger_columns(c.finger)], atol=1e-14)
+            np.testing.assert_allclose(Jc[2 * i : 2 * i + 2], rows[:, hand.carriage_idx], atol=1e-14)
+        other = np.zeros((4, 4))
+        other[:2, 2:], other[2:, :2] = 1.0, 1.0
+        assert not np.any(J * other)  # block diagonal
+        g = planar_grasp_matrix_fast(points - points.mean(axis=0), rotations)
+        assert g.shape == (3, 4)
+
+
+def test_point_drifts_equal_hand_model_drift(hand) -> None:
+    rng = np.random.default_rng(7)
+    contacts = _contacts()
+    for _ in range(20):
+        q = hand.configuration((0.0, 0.3), rng.uniform(-0.6, 0.6, 4))
+        v = rng.normal(size=hand.nv)
+        hand.update(q, v)
+        points = np.array([hand.pad_point_world(c) for c in contacts])
+        motion = np.array([hand.parent_frame_motion(c.pad) for c in contacts])
+        ref = np.array([hand.point_drift(c.pad, p) for c, p in zip(contacts, points)])
+        np.testing.assert_allclose(point_drifts(motion, points), ref, atol=1e-13)
