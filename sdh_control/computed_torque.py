@@ -166,7 +166,10 @@ def _fgc_finger_accelerations(
     """Finger joint accelerations that make the finger contact points accelerate with the
     object's material points (the time derivative of the fundamental grasping constraint,
     eq. 3-60): ``J qdd = a_contact - drift``, in contact-frame rows."""
-    motion = np.array([model.parent_frame_motion(c.pad) for c in kin.contacts])
+    motion = np.empty((2, 5, 3))
+    for i, c in enumerate(kin.contacts):
+        for k, vec in enumerate(model.parent_frame_motion(c.pad)):
+            motion[i, k] = vec
     return finger_accelerations(
         kin.points, kin.rotations, kin.object_position, motion, obj_acc, float(obj_omega), kin.J,
         kin.J_carriage, carriage_acc,

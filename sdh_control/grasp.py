@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
+import numba
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
@@ -322,16 +323,23 @@ def grasp_quality(H_planar: ArrayLike) -> GraspQuality:
     )
 
 
+@numba.njit(cache=True, nogil=True)
 def isotropy_3(H: NDArray[np.float64]) -> float:
     """Q2 = sigma_min / sigma_max of a 3 x n matrix, from the eigenvalues of the symmetric
     3 x 3 ``H H^T`` in closed form (Smith's trigonometric method); a fast path for the control
-    loop, equal to :func:`grasp_quality`'s ``q2`` (tested). No input checks."""
-    a = H @ H.T
+    loop (compiled), equal to :func:`grasp_quality`'s ``q2`` (tested). No input checks."""
+    a = np.zeros((3, 3))
+    for r in range(3):
+        for c in range(r, 3):
+            acc = 0.0
+            for k in range(H.shape[1]):
+                acc += H[r, k] * H[c, k]
+            a[r, c] = acc
     a00, a01, a02, a11, a12, a22 = a[0, 0], a[0, 1], a[0, 2], a[1, 1], a[1, 2], a[2, 2]
     p1 = a01 * a01 + a02 * a02 + a12 * a12
     q = (a00 + a11 + a22) / 3.0
     if p1 <= 1e-30 * (q * q + 1e-300):
-        ev = sorted((a00, a11, a22))
+        ev = (min(a00, a11, a22), 0.0, max(a00, a11, a22))
     else:
         p2 = (a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2 + 2.0 * p1
         p = math.sqrt(p2 / 6.0)

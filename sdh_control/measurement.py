@@ -36,7 +36,7 @@ class Measurement:
             raise ValueError(f"time_s must be finite, got {self.time_s!r}")
         for name in ("q", "v"):
             arr = np.asarray(getattr(self, name), dtype=float)
-            if arr.shape != (6,) or not np.all(np.isfinite(arr)):
+            if arr.shape != (6,) or not np.isfinite(arr).all():
                 raise ValueError(f"{name} must be 6 finite numbers, got {arr!r}")
             object.__setattr__(self, name, arr)
         if len(self.pads) != len(PAD_FRAMES):

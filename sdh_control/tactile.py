@@ -25,8 +25,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
 from sdh_control.validation import require_positive
 
 __all__ = [
@@ -223,6 +225,27 @@ class PadReading:
         return self.cop_m[1]
 
 
+@numba.njit(cache=True, nogil=True)
+def _pressure_moments(p: np.ndarray, u_centres: np.ndarray, v_centres: np.ndarray) -> tuple[float, float, float]:
+    """Sum of the pressures, negative ones counted as zero [Pa], and its first moments about
+    the pad frame's axes [Pa m] (compiled: a frame is read every control tick). NaN or inf
+    anywhere makes the sum non-finite."""
+    total = 0.0
+    su = 0.0
+    sv = 0.0
+    bad = 0.0
+    for i in range(p.shape[0]):
+        for j in range(p.shape[1]):
+            x = p[i, j]
+            if not math.isfinite(x):
+                bad += x
+            elif x > 0.0:
+                total += x
+                su += x * u_centres[i]
+                sv += x * v_centres[j]
+    return total + bad, su, sv
+
+
 def read_pad(
     geometry: PadGeometry,
     pressures_pa: ArrayLike,
@@ -257,17 +280,12 @@ def read_pad(
         raise ValueError(
             f"pressures_pa must have shape {(geometry.rows, geometry.cols)}, got {p.shape}"
         )
-    row_sums = p.sum(axis=1)
-    total = float(row_sums.sum())
+    total, su, sv = _pressure_moments(p, geometry._u_centres, geometry._v_centres)
     if not math.isfinite(total):
         raise ValueError("pressures_pa must be finite (found NaN or inf)")
-    if float(p.min()) < 0.0:
-        p = np.maximum(p, 0.0)
-        row_sums = p.sum(axis=1)
-        total = float(row_sums.sum())
     if total > 0.0:
-        cop_u = float(row_sums @ geometry._u_centres) / total
-        cop_v = float(p.sum(axis=0) @ geometry._v_centres) / total
+        cop_u = su / total
+        cop_v = sv / total
     else:
         cop_u = cop_v = 0.0
     force = total * geometry.taxel_area_m2

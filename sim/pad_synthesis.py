@@ -51,14 +51,14 @@ __all__ = [
     "SensorNoise",
     "PatchSynthesis",
     "contact_patch_radius",
+    "patch_radius_unchecked",
+    "patch_pressures_into",
     "synthesise_patch",
     "synthesise_pressures",
 ]
 
 MIN_PATCH_RADIUS_PITCHES: float = 0.75
 """Default floor on the patch radius, in taxel pitches (see the module docstring)."""
-
-"""Gauss-Legendre rule per smooth piece (exact for the full-chord polynomial a^2 - x^2)."""
 
 
 
@@ -145,8 +145,32 @@ def contact_patch_radius(
     d = require_nonnegative(penetration_m, "penetration_m")
     r = require_positive(radius_m, "radius_m")
     floor = require_nonnegative(min_radius_m, "min_radius_m")
-    d = min(d, r)
-    return max(math.sqrt(max(d * (2.0 * r - d), 0.0)), floor)
+    return patch_radius_unchecked(d, r, floor)
+
+
+def patch_radius_unchecked(penetration_m: float, radius_m: float, min_radius_m: float) -> float:
+    """:func:`contact_patch_radius` without input checks (the sensors' hot path) [m]."""
+    d = min(penetration_m, radius_m)
+    return max(math.sqrt(max(d * (2.0 * radius_m - d), 0.0)), min_radius_m)
+
+
+def patch_pressures_into(
+    out: NDArray[np.float64], geometry: PadGeometry, u_m: float, v_m: float, force_n: float, patch_radius_m: float
+) -> float:
+    """Write the taxel pressures [Pa] of a patch of radius ``patch_radius_m`` [m] at
+    ``(u_m, v_m)`` [m] carrying ``force_n`` [N] into ``out`` and return the on-pad fraction.
+    No input checks: the hot path of :class:`sim.sensors.PadSensors`, whose inputs come
+    from pybullet; :func:`synthesise_patch` is the checked entry point."""
+    a = patch_radius_m
+    total = taxel_integrals_into(
+        out, geometry.u_edges_m, geometry.v_edges_m, geometry.pitch_m, u_m, v_m, a, GL_NODES, GL_WEIGHTS
+    )
+    fraction = min(total / (2.0 * math.pi * a**3 / 3.0), 1.0)
+    if total > 0.0 and force_n > 0.0:
+        out *= force_n / (total * geometry.taxel_area_m2)
+    else:
+        out.fill(0.0)
+    return fraction
 
 
 def synthesise_patch(
@@ -205,14 +229,7 @@ def synthesise_patch(
         raise ValueError(
             f"out must be a float64 array of shape {(geometry.rows, geometry.cols)}"
         )
-    total = taxel_integrals_into(
-        out, geometry.u_edges_m, geometry.v_edges_m, geometry.pitch_m, u, v, a, GL_NODES, GL_WEIGHTS
-    )
-    fraction = min(total / (2.0 * math.pi * a**3 / 3.0), 1.0)
-    if total > 0.0 and f > 0.0:
-        out *= f / (total * geometry.taxel_area_m2)
-    else:
-        out.fill(0.0)
+    fraction = patch_pressures_into(out, geometry, u, v, f, a)
     if noise is not None and not noise.is_ideal:
         noise.apply(out, rng)
     return PatchSynthesis(out, a, fraction)

@@ -18,7 +18,7 @@ import pybullet as pb
 from sdh_control.measurement import Measurement
 from sdh_control.model import PAD_FRAMES
 from sdh_control.tactile import DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, read_pad
-from sim.pad_synthesis import SensorNoise, synthesise_patch
+from sim.pad_synthesis import MIN_PATCH_RADIUS_PITCHES, SensorNoise, patch_pressures_into, patch_radius_unchecked
 from sim.world import World
 
 __all__ = ["TrueContact", "PadSensors", "PAD_GEOMETRY"]
@@ -81,6 +81,7 @@ class PadSensors:
         self._scratch = {pad: np.zeros(PAD_GEOMETRY[pad].shape) for pad in PAD_FRAMES}
         self._pad_links = [self._pad_link[pad] for pad in PAD_FRAMES]
         self._empty = read_pad(DISTAL_PAD, np.zeros(DISTAL_PAD.shape))
+        self._min_patch = {pad: MIN_PATCH_RADIUS_PITCHES * PAD_GEOMETRY[pad].pitch_m for pad in PAD_FRAMES}
         self._pad_phalanx = {pad: phalanx for phalanx, pad in self._phalanx_pad.items()}
         #: this step's pybullet link state (with velocities) of each phalanx, by link name
         self.phalanx_states: dict[str, tuple] = {}
@@ -167,10 +168,8 @@ class PadSensors:
             p.fill(0.0)
             for c in mine:
                 radius = c.radius_m if c.radius_m > 0 else geom.pitch_m
-                synthesise_patch(
-                    geom, c.u_m, c.v_m, c.normal_force_n, max(c.penetration_m, 1e-9), radius,
-                    out=self._scratch[pad],
-                )
+                a = patch_radius_unchecked(max(c.penetration_m, 1e-9), radius, self._min_patch[pad])
+                patch_pressures_into(self._scratch[pad], geom, c.u_m, c.v_m, c.normal_force_n, a)
                 p += self._scratch[pad]
             if self.noise is not None:
                 self.noise.apply(p, self.rng)  # in place
