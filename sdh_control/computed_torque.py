@@ -28,7 +28,12 @@ import numpy as np
 
 from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
 from sdh_control.model import HandModel, PadPoint
-from sdh_control.planar_kernels import computed_torque_terms, finger_accelerations, grip_internal
+from sdh_control.planar_kernels import (
+    computed_torque_terms,
+    grip_internal,
+    max_grip,
+    pose_control_accelerations,
+)
 from sdh_control.validation import require_positive
 
 __all__ = [
@@ -156,24 +161,12 @@ def grip_internal_force(kin: GraspKinematics, fn_n: float) -> np.ndarray:
     return grip_internal(kin.points, kin.rotations, float(fn_n))
 
 
-def _fgc_finger_accelerations(
-    model: HandModel,
-    kin: GraspKinematics,
-    obj_acc: np.ndarray,
-    obj_omega: float,
-    carriage_acc: np.ndarray,
-) -> np.ndarray:
-    """Finger joint accelerations that make the finger contact points accelerate with the
-    object's material points (the time derivative of the fundamental grasping constraint,
-    eq. 3-60): ``J qdd = a_contact - drift``, in contact-frame rows."""
+def _phalanx_motion(model: HandModel, kin: GraspKinematics) -> np.ndarray:
+    """(2, 5, 3) motion of each contact's phalanx frame (``HandModel.parent_frame_motion``)."""
     motion = np.empty((2, 5, 3))
     for i, c in enumerate(kin.contacts):
-        for k, vec in enumerate(model.parent_frame_motion(c.pad)):
-            motion[i, k] = vec
-    return finger_accelerations(
-        kin.points, kin.rotations, kin.object_position, motion, obj_acc, float(obj_omega), kin.J,
-        kin.J_carriage, carriage_acc,
-    )
+        motion[i] = model.parent_frame_motion(c.pad)
+    return motion
 
 
 class ComputedTorque:
@@ -252,14 +245,15 @@ class ComputedTorque:
             kin = grasp_kinematics(model, contacts, np.array([x[0], 0.0, x[1]]))
         else:
             kin = kinematics
-        err = x - np.asarray(x_d, dtype=float)
-        err[2] = wrap_angle(err[2])
-        err_dot = x_dot - np.asarray(x_dot_d, dtype=float)
         kp, kd = (self._kp, self._kd) if gains is None else (gains.kp_vec, gains.kd_vec)
-        acc_cmd = np.asarray(x_ddot_d, dtype=float) - kd * err_dot - kp * err
+        err, acc_cmd, qdd_f = pose_control_accelerations(
+            x, x_dot, np.asarray(x_d, dtype=float), np.asarray(x_dot_d, dtype=float),
+            np.asarray(x_ddot_d, dtype=float), kp, kd, kin.points, kin.rotations, kin.object_position,
+            _phalanx_motion(model, kin), float(x_dot[2]), kin.J, kin.J_carriage, a_c,
+        )
         qdd = np.zeros(model.nv)
         qdd[model.carriage_idx] = a_c
-        qdd[model.finger_idx] = _fgc_finger_accelerations(model, kin, acc_cmd, x_dot[2], a_c)
+        qdd[model.finger_idx] = qdd_f
         tau_g = model.rnea(q, v, qdd)[model.finger_idx]
         obj = self.obj
         if object_mass_kg is None or object_mass_kg == obj.mass_kg:
@@ -282,7 +276,7 @@ class ComputedTorque:
             contact_forces=f_object,
             acceleration_cmd=acc_cmd,
             error=err,
-            saturated=bool(np.any(tau_sat != tau)),
+            saturated=not np.array_equal(tau_sat, tau),
             kinematics=kin,
         )
 
@@ -290,15 +284,7 @@ class ComputedTorque:
 def max_grip_force(result: CTResult, fn_ref_n: float, effort_nm: np.ndarray) -> float:
     """Largest reference gripping force [N] the joint torque limits allow, the other torques
     of ``result`` (computed with ``fn_ref_n``) unchanged: grip torques are linear in f_n."""
-    if fn_ref_n <= 1e-9:
-        return math.inf
-    per_newton = result.tau_grip_nm / fn_ref_n
-    rest = result.tau_unsaturated_nm - result.tau_grip_nm
-    best = math.inf
-    for u, r, e in zip(per_newton, rest, effort_nm):
-        if abs(u) > 1e-12:
-            best = min(best, (e - math.copysign(1.0, u) * r) / abs(u))
-    return max(best, 0.0)
+    return max_grip(result.tau_grip_nm, result.tau_unsaturated_nm, float(fn_ref_n), np.asarray(effort_nm, dtype=float))
 
 
 def combined_dynamics(

@@ -20,9 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
+from sdh_control.grasp_kinematics import GraspKinematics, contact_inputs
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel, PadPoint
+from sdh_control.planar_kernels import estimate_terms, sphere_centre
 
 __all__ = ["ObjectEstimate", "ObjectEstimator", "MassAdaptation", "finger_contacts", "sphere_centre"]
 
@@ -39,24 +40,6 @@ def finger_contacts(meas: Measurement) -> tuple[PadPoint | None, PadPoint | None
             best = PadPoint(f"f{finger}_proximal_pad", prox.cop_m[0], prox.cop_m[1])
         out.append(best)
     return out[0], out[1]
-
-
-def sphere_centre(points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, float]:
-    """Centre [m] (3,) and radius [m] of the sphere touched at two points with inward normals.
-
-    Least squares solution of ``c_1 + R n_1 = c_2 + R n_2`` for ``R``:
-    ``R = (c_2 - c_1) . (n_1 - n_2) / |n_1 - n_2|^2``; the centre is the mean of
-    ``c_i + R n_i``. Falls back to the contact midpoint (radius NaN) when the normals are
-    nearly parallel or the result is not a positive radius below 0.5 m.
-    """
-    dn = normals[0] - normals[1]
-    den = float(dn @ dn)
-    if den > 1e-6:
-        radius = float((points[1] - points[0]) @ dn) / den
-        if 0.0 < radius < 0.5:
-            centre = 0.5 * (points[0] + points[1] + radius * (normals[0] + normals[1]))
-            return centre, radius
-    return 0.5 * (points[0] + points[1]), math.nan
 
 
 @dataclass(frozen=True)
@@ -96,14 +79,12 @@ class ObjectEstimator:
             return ObjectEstimate(False, _NAN3.copy(), _NAN3.copy(), math.nan, contacts, None)
         model = self.model
         model.update(meas.q, meas.v)
-        kin = grasp_kinematics(model, (contacts[0], contacts[1]))
-        centre, radius = sphere_centre(kin.points, kin.normals)
-        kin = kin.with_object_position(centre)
-        d = kin.points[1] - kin.points[0]
-        phi = math.atan2(d[2], d[0])
-        v_contacts = kin.J @ meas.v[model.finger_idx] + kin.J_carriage @ meas.v[model.carriage_idx]
-        twist = kin.G_pinv.T @ v_contacts
-        return ObjectEstimate(True, np.array([centre[0], centre[2], phi]), twist, radius, contacts, kin)
+        pair = (contacts[0], contacts[1])
+        points, rotations, J, Jc, centre, radius, G, Gp, pose, twist, gqm = estimate_terms(
+            *contact_inputs(model, pair), model.finger_column_table, model.carriage_idx, meas.v
+        )
+        kin = GraspKinematics(pair, centre, points, rotations, G, J, Jc)._seed(Gp, gqm)
+        return ObjectEstimate(True, pose, twist, radius, contacts, kin)
 
 
 class MassAdaptation:

@@ -22,7 +22,7 @@ from sdh_control.grasp import GraspQuality, grasp_quality, isotropy_3
 from sdh_control.model import HandModel, PadPoint
 from sdh_control.planar_kernels import contact_kinematics, grasp_pinv, planar_grasp_matrix_fast
 
-__all__ = ["GraspKinematics", "grasp_kinematics", "perp"]
+__all__ = ["GraspKinematics", "grasp_kinematics", "contact_inputs", "perp"]
 
 
 def perp(r: np.ndarray) -> np.ndarray:
@@ -60,6 +60,13 @@ class GraspKinematics:
         two distinct contacts)."""
         return grasp_pinv(self.G)
 
+    def _seed(self, G_pinv: np.ndarray, gqm: float) -> "GraspKinematics":
+        """Store values computed elsewhere (the estimator's kernel) in the caches of
+        :attr:`G_pinv` and :meth:`gqm`; returns self."""
+        self.__dict__["G_pinv"] = G_pinv
+        self.__dict__["_gqm"] = gqm
+        return self
+
     @cached_property
     def H(self) -> np.ndarray:
         """Planar hand-object Jacobian ``H = (G^+)^T J_h`` (3 x 4), eq. 3-14."""
@@ -71,7 +78,8 @@ class GraspKinematics:
 
     def gqm(self) -> float:
         """The GQM (Q2) alone, by the closed-form fast path (same value as ``quality().q2``)."""
-        return isotropy_3(self.H)
+        cached = self.__dict__.get("_gqm")
+        return isotropy_3(self.H) if cached is None else cached
 
     @property
     def normals(self) -> np.ndarray:
@@ -91,6 +99,27 @@ class GraspKinematics:
         return float(np.linalg.norm(self.points[1] - self.points[0]))
 
 
+def contact_inputs(
+    model: HandModel, contacts: tuple[PadPoint, PadPoint]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Pinocchio's view of two pad points for the kernels of :mod:`sdh_control.planar_kernels`
+    (after ``model.update``): pad frame rotations (2, 3, 3) and positions (2, 3) [m], the
+    points in their pad frames (2, 3) [m], the parent phalanx frames' world-aligned Jacobians
+    (2, 6, nv) and positions (2, 3) [m]."""
+    pad_rot = np.empty((2, 3, 3))
+    pad_pos = np.empty((2, 3))
+    local = np.empty((2, 3))
+    parent_jac = np.empty((2, 6, model.nv))
+    parent_pos = np.empty((2, 3))
+    for i, c in enumerate(contacts):
+        placement = model.placement(c.pad)
+        pad_rot[i] = placement.rotation
+        pad_pos[i] = placement.translation
+        local[i] = c.local
+        parent_jac[i], parent_pos[i] = model.parent_frame_jacobian(c.pad)
+    return pad_rot, pad_pos, local, parent_jac, parent_pos
+
+
 def grasp_kinematics(
     model: HandModel,
     contacts: tuple[PadPoint, PadPoint],
@@ -107,21 +136,8 @@ def grasp_kinematics(
     """
     if contacts[0].finger != 1 or contacts[1].finger != 2:
         raise ValueError("contacts must be (a finger-1 pad point, a finger-2 pad point)")
-    nv = model.nv
-    pad_rot = np.empty((2, 3, 3))
-    pad_pos = np.empty((2, 3))
-    local = np.empty((2, 3))
-    parent_jac = np.empty((2, 6, nv))
-    parent_pos = np.empty((2, 3))
-    for i, c in enumerate(contacts):
-        placement = model.placement(c.pad)
-        pad_rot[i] = placement.rotation
-        pad_pos[i] = placement.translation
-        local[i] = c.local
-        parent_jac[i], parent_pos[i] = model.parent_frame_jacobian(c.pad)
-    points, rotations, J, Jc = contact_kinematics(
-        pad_rot, pad_pos, local, parent_jac, parent_pos, model.finger_column_table, model.carriage_idx
-    )
+    inputs = contact_inputs(model, contacts)
+    points, rotations, J, Jc = contact_kinematics(*inputs, model.finger_column_table, model.carriage_idx)
     if object_position is None:
         object_position = 0.5 * (points[0] + points[1])
     object_position = np.asarray(object_position, dtype=float)

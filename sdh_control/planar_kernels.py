@@ -21,6 +21,8 @@ import math
 import numba
 import numpy as np
 
+from sdh_control.grasp import isotropy_3
+
 __all__ = [
     "contact_kinematics",
     "planar_grasp_matrix_fast",
@@ -28,8 +30,12 @@ __all__ = [
     "solve_block_diagonal",
     "point_drifts",
     "finger_accelerations",
+    "pose_control_accelerations",
     "grip_internal",
     "computed_torque_terms",
+    "sphere_centre",
+    "estimate_terms",
+    "max_grip",
 ]
 
 _JIT = dict(cache=True, nogil=True)
@@ -244,6 +250,22 @@ def finger_accelerations(points, rotations, object_position, motion, acc_cmd, om
 
 
 @numba.njit(**_JIT)
+def pose_control_accelerations(
+    x, x_dot, x_d, x_dot_d, x_ddot_d, kp, kd, points, rotations, object_position, motion, omega, J, Jc,
+    carriage_acc,
+):
+    """The object-pose law's acceleration and the finger accelerations that realise it.
+
+    ``e = x - x_d`` (angle wrapped to [-pi, pi)), ``acc = xdd_d - Kd (x_dot - x_dot_d) - Kp e``
+    (eq. 4-21), then :func:`finger_accelerations`. Returns ``(e, acc, qdd_fingers)``."""
+    err = x - x_d
+    err[2] = (err[2] + math.pi) % (2.0 * math.pi) - math.pi
+    acc = x_ddot_d - kd * (x_dot - x_dot_d) - kp * err
+    qdd = finger_accelerations(points, rotations, object_position, motion, acc, omega, J, Jc, carriage_acc)
+    return err, acc, qdd
+
+
+@numba.njit(**_JIT)
 def grip_internal(points, rotations, fn_n):
     """Planar contact forces (n1, t1, n2, t2) [N] of a pure squeeze of total normal force
     ``fn_n`` along the line joining the two contacts (see
@@ -292,3 +314,80 @@ def computed_torque_terms(J, G, G_pinv, points, rotations, tau_g, w_o, fn_n, eff
     for k in range(4):
         tau_sat[k] = min(max(tau[k], -effort[k]), effort[k])
     return tau_sat, tau, tau_grip, wrench, f_object
+
+
+@numba.njit(**_JIT)
+def sphere_centre(points, normals):
+    """Centre [m] (3,) and radius [m] of the sphere touched at two points (2, 3) with inward
+    normals (2, 3).
+
+    Least squares solution of ``c_1 + R n_1 = c_2 + R n_2`` for ``R``:
+    ``R = (c_2 - c_1) . (n_1 - n_2) / |n_1 - n_2|^2``; the centre is the mean of
+    ``c_i + R n_i``. Falls back to the contact midpoint (radius NaN) when the normals are
+    nearly parallel or the result is not a positive radius below 0.5 m.
+    """
+    dn = normals[0] - normals[1]
+    den = dn[0] * dn[0] + dn[1] * dn[1] + dn[2] * dn[2]
+    if den > 1e-6:
+        d = points[1] - points[0]
+        radius = (d[0] * dn[0] + d[1] * dn[1] + d[2] * dn[2]) / den
+        if 0.0 < radius < 0.5:
+            return 0.5 * (points[0] + points[1] + radius * (normals[0] + normals[1])), radius
+    return 0.5 * (points[0] + points[1]), math.nan
+
+
+@numba.njit(**_JIT)
+def estimate_terms(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carriage, v):
+    """The object estimate of :class:`sdh_control.estimation.ObjectEstimator` in one call.
+
+    Inputs as for :func:`contact_kinematics`, plus the joint velocities ``v`` (nv,). Returns
+    ``(points, rotations, J, J_carriage, centre, radius, G, G_pinv, pose, twist, gqm)``: the
+    contact kinematics; the sphere centre [m] (3,) and radius [m] (NaN when not estimable);
+    G (3 x 4) and its pseudo-inverse about that centre; the pose (x, z, phi) with ``phi``
+    the direction of the line from contact 1 to contact 2 [rad]; the twist
+    ``G^+T (J v_f + J_c v_c)`` (vx, vz, omega); and the GQM of ``H = G^+T J``.
+    """
+    points, rotations, J, Jc = contact_kinematics(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carriage)
+    normals = np.empty((2, 3))
+    for i in range(2):
+        for a in range(3):
+            normals[i, a] = rotations[i, a, 0]
+    centre, radius = sphere_centre(points, normals)
+    G = planar_grasp_matrix_fast(points - centre, rotations)
+    Gp = grasp_pinv(G)
+    pose = np.empty(3)
+    pose[0] = centre[0]
+    pose[1] = centre[2]
+    pose[2] = math.atan2(points[1, 2] - points[0, 2], points[1, 0] - points[0, 0])
+    vf = np.empty(4)
+    for k in range(2):
+        for j in range(2):
+            vf[2 * k + j] = v[cols[k, j]]
+    vc = np.empty(2)
+    vc[0] = v[carriage[0]]
+    vc[1] = v[carriage[1]]
+    v_contacts = _mv(J, vf) + _mv(Jc, vc)
+    twist = _mtv(Gp, v_contacts)
+    H = np.zeros((3, 4))
+    for r in range(3):
+        for c in range(4):
+            acc = 0.0
+            for k in range(4):
+                acc += Gp[k, r] * J[k, c]
+            H[r, c] = acc
+    return points, rotations, J, Jc, centre, radius, G, Gp, pose, twist, isotropy_3(H)
+
+
+@numba.njit(**_JIT)
+def max_grip(tau_grip, tau, fn_n, effort):
+    """Largest total grip force [N] the torque limits ``effort`` allow when the grip torques
+    ``tau_grip`` (computed for ``fn_n``) scale linearly with it and the rest of ``tau`` stays."""
+    if fn_n <= 1e-9:
+        return math.inf
+    best = math.inf
+    for k in range(tau.shape[0]):
+        u = tau_grip[k] / fn_n
+        r = tau[k] - tau_grip[k]
+        if abs(u) > 1e-12:
+            best = min(best, (effort[k] - math.copysign(1.0, u) * r) / abs(u))
+    return max(best, 0.0)

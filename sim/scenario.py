@@ -440,14 +440,17 @@ def _finger_contact_summary(contacts) -> list[tuple[float, float, float, float]]
     (normal plus friction, world x, z) [m, N]; NaN without contact."""
     out = []
     for f in ("f1_", "f2_"):
-        cs = [c for c in contacts if c.phalanx.startswith(f)]
-        total = sum(c.normal_force_n for c in cs)
+        total = px = pz = fx = fz = 0.0
+        for c in contacts:
+            if c.phalanx.startswith(f):
+                n, p, fr, fn = c.normal, c.point, c.friction_n, c.normal_force_n
+                total += fn
+                px += fn * p[0]
+                pz += fn * p[2]
+                fx -= fn * n[0] + fr[0]
+                fz -= fn * n[2] + fr[2]
         if total <= 0:
             out.append((math.nan, math.nan, 0.0, 0.0))
-            continue
-        p = sum(c.normal_force_n * c.point for c in cs) / total
-        force = sum(-c.normal_force_n * c.normal - c.friction_n for c in cs)
-        out.append((float(p[0]), float(p[2]), float(force[0]), float(force[2])))
+        else:
+            out.append((px / total, pz / total, fx, fz))
     return out
-
-

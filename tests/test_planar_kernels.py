@@ -12,6 +12,7 @@ from sdh_control.planar_kernels import (
     planar_grasp_matrix_fast,
     point_drifts,
     solve_block_diagonal,
+    sphere_centre,
 )
 
 
@@ -103,3 +104,22 @@ def test_point_drifts_equal_hand_model_drift(hand) -> None:
         motion = np.array([hand.parent_frame_motion(c.pad) for c in contacts])
         ref = np.array([hand.point_drift(c.pad, p) for c, p in zip(contacts, points)])
         np.testing.assert_allclose(point_drifts(motion, points), ref, atol=1e-13)
+
+
+def test_sphere_centre_recovers_a_known_sphere_and_falls_back_to_the_midpoint() -> None:
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        centre, radius = rng.normal(size=3) * 0.1, rng.uniform(0.01, 0.3)
+        a1, a2 = rng.uniform(-0.5, 0.5), rng.uniform(np.pi - 0.5, np.pi + 0.5)  # roughly antipodal
+        out1 = np.array([np.cos(a1), 0.0, np.sin(a1)])
+        out2 = np.array([np.cos(a2), 0.0, np.sin(a2)])
+        points = np.array([centre + radius * out1, centre + radius * out2])
+        c, r = sphere_centre(points, -np.array([out1, out2]))  # inward normals
+        np.testing.assert_allclose(c, centre, atol=1e-12)
+        assert r == pytest.approx(radius, rel=1e-12)
+    points = np.array([[0.0, 0, 0], [0.1, 0, 0.02]])
+    c, r = sphere_centre(points, np.array([[1.0, 0, 0], [1.0, 0, 0]]))  # parallel normals
+    np.testing.assert_allclose(c, [0.05, 0, 0.01])
+    assert np.isnan(r)
+    c, r = sphere_centre(points, np.array([[-1.0, 0, 0], [1.0, 0, 0]]))  # facing away: R < 0
+    assert np.isnan(r)
