@@ -10,6 +10,10 @@ Measured, in one process on one core unless stated, with several repetitions and
 - ``real_time_factor``: simulated / wall time of a whole pick, keyed ``product@rate_hz``, for
   the nominal ball, the pendulum and the full net with oranges at 1 kHz and 2 kHz (a run that
   cannot be built, e.g. the net's explicit links at 1 kHz, is reported with its reason);
+- ``io_floor_us``: the pybullet I/O alone that one closed-loop step needs (joint states, pad
+  and item link states, contact points, the two motor commands, sphere positions) on a gripped
+  nominal ball, without any computation, and ``floor_ratio`` = (I/O + bare step) / bare step:
+  the overhead ratio no Python loop over pybullet's API can beat;
 - ``sweep_runs_per_min``: a small sweep of nominal-ball picks with 1 and 2 worker processes;
 - ``peak_rss_mb``: the peak resident memory of this process and of its workers.
 """
@@ -27,7 +31,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Sequence
 
-__all__ = ["main", "run", "measure_loop", "measure_rtf", "measure_sweep"]
+__all__ = ["main", "run", "measure_loop", "measure_io_floor", "measure_rtf", "measure_sweep"]
 
 
 def _pick(product: str, dt_s: float, time_stages: bool = False):
@@ -52,6 +56,76 @@ def measure_loop(repeats: int = 3) -> dict[str, Any]:
         "loop_step_us": statistics.median(loop),
         "overhead_ratio": statistics.median(l / b for l, b in zip(loop, bare)),
         "stages_us": med,
+    }
+
+
+def measure_io_floor(repeats: int = 3, steps: int = 2000) -> dict[str, float]:
+    """Cost of the per-step pybullet I/O of the closed loop, with no computation, on a gripped
+    nominal ball (the fingers held closed on it by pybullet's own position motors), and of the
+    bare step in the same state (medians of ``repeats`` blocks of ``steps``)."""
+    import math
+
+    import pybullet as pb
+
+    from sdh_control.model import HandModel
+    from sim.builders import build_product, rest_centre_height
+    from sim.products import get_product
+    from sim.scenario import _grasp_pose
+    from sim.sensors import PadSensors
+    from sim.world import World
+
+    ball = get_product("nominal_ball")
+    geom = HandModel().geometry()
+    theta, d_contact = _grasp_pose(geom, ball.grip_radius_m)
+    theta += 0.02  # a little past the touching angle: the pads press into the ball
+    z = rest_centre_height(ball)
+    palm = (0.0, z + d_contact + geom.b + geom.c * math.cos(theta))
+    world = World(carriage_start=palm, finger_start=(theta, -theta, theta, -theta))
+    try:
+        item = build_product(world, ball, (0.0, z))
+        cid, gid = world.cid, world.gripper.body_id
+        pb.setJointMotorControlArray(
+            gid, world.finger_joints, pb.POSITION_CONTROL, targetPositions=[theta, -theta, theta, -theta],
+            forces=[2.0] * 4, physicsClientId=cid,
+        )
+        for _ in range(400):
+            world.step()
+        pads = list(PadSensors(world, item.radius_of)._pad_links)
+        body = item.bodies[0]
+        links = list(body.shape_links)
+        joints, cj = world.all_joints, world.carriage_joints
+        n_contacts = len(pb.getContactPoints(bodyA=gid, physicsClientId=cid))
+
+        def io() -> None:
+            pb.getJointStates(gid, joints, physicsClientId=cid)
+            pb.getLinkStates(gid, pads, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=cid)
+            pb.getContactPoints(bodyA=gid, physicsClientId=cid)
+            pb.getLinkStates(body.body_id, links, computeLinkVelocity=1, physicsClientId=cid)
+            pb.setJointMotorControlArray(
+                gid, cj, pb.POSITION_CONTROL, targetPositions=list(palm), targetVelocities=[0.0, 0.0],
+                forces=[5000.0] * 2, positionGains=[0.2, 0.2], velocityGains=[1.0, 1.0], physicsClientId=cid,
+            )
+            pb.getLinkStates(body.body_id, links, physicsClientId=cid)
+
+        def step() -> None:
+            pb.stepSimulation(physicsClientId=cid)
+
+        out: dict[str, float] = {}
+        for name, fn in (("io", io), ("step", step)):
+            blocks = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                for _ in range(steps):
+                    fn()
+                blocks.append((time.perf_counter() - t0) / steps * 1e6)
+            out[name] = statistics.median(blocks)
+    finally:
+        world.close()
+    return {
+        "io_floor_us": out["io"],
+        "io_floor_step_us": out["step"],
+        "floor_ratio": (out["io"] + out["step"]) / out["step"],
+        "io_floor_contacts": float(n_contacts),
     }
 
 
@@ -103,6 +177,8 @@ def run(*, repeats: int = 3, quick: bool = False, progress=None) -> dict[str, An
     reps = 1 if quick else repeats
     note("closed loop vs bare step")
     res: dict[str, Any] = measure_loop(reps)
+    note("pybullet I/O floor")
+    res.update(measure_io_floor(reps, steps=500 if quick else 2000))
     note("real-time factors")
     products = ("nominal_ball",) if quick else ("nominal_ball", "pendulum", "net_with_oranges")
     rates = (2000,) if quick else (1000, 2000)
@@ -133,6 +209,8 @@ def _summary(res: dict[str, Any]) -> str:
         f"closed loop      {res['loop_step_us']:8.1f} us   per physics step, overhead ratio {res['overhead_ratio']:.2f}"
         " (target <= 1.5)",
         "stages           " + ", ".join(f"{k} {v:.1f}" for k, v in res["stages_us"].items()) + " us",
+        f"pybullet I/O     {res['io_floor_us']:8.1f} us   per step without computation "
+        f"({res['io_floor_contacts']:.0f} contacts), floor ratio {res['floor_ratio']:.2f}",
     ]
     for key, val in res["real_time_factor"].items():
         txt = f"{val:.2f}x real time" if isinstance(val, float) else f"not run: {val['error']}"

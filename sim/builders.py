@@ -2,7 +2,8 @@
 
 A built item is an :class:`Item`: its planar bodies, the body and link the fingers hold,
 the friction bookkeeping, and (for nets) the spring-damper links that
-:meth:`Item.apply_internal_forces` evaluates every step, vectorised over all links.
+:meth:`Item.apply_internal_forces` evaluates every step, linearly implicitly (stable at 1 ms,
+:class:`_NetLinks`).
 
 Friction: pybullet's pair coefficient is the product of both links' ``lateralFriction``.
 Items carry ``item_lateral`` (1 for single items; ``sqrt(mu_item_item)`` for the oranges and
@@ -17,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 import pybullet as pb
 
@@ -26,19 +28,194 @@ from sim.world import PlanarBody, World
 __all__ = ["Item", "build_product", "rest_centre_height"]
 
 
-@dataclass
-class _NetLinks:
-    """Spring-damper links between planar bodies (indices into ``Item.bodies``)."""
+#: Worst link tension the builder requires the net to stand at its time step, as a multiple of
+#: the product's weight (the whole load on one tie: 1 while hanging, 1.3 shaken at 3 m/s^2; the
+#: rest is margin for the bag's drops into the net; see :func:`_check_link_step`).
+LINK_TENSION_FACTOR = 4.0
 
+_G = 9.81
+
+
+@dataclass(frozen=True, eq=False)
+class _NetLinks:
+    """Spring-damper links between planar bodies, integrated linearly implicitly.
+
+    Each link pulls its two sphere centres together with the tension
+    ``T = k (L - rest) + c dL/dt`` [N], evaluated at the *end* of the coming step,
+    linearised: with pybullet's semi-implicit Euler (``v' = v + dt M^-1 f``,
+    ``x' = x + dt v'``) and ``L' = L + dt u . (v'_b - v'_a)``, the tensions solve
+
+        (I + (k dt + c) dt J M^-1 J^T) T = k (L - rest) + (k dt + c) J (v + dt a_o),
+
+    ``J`` (links x bodies) holding ``+u`` at a link's end b and ``-u`` at its end a, ``M`` the
+    bodies' planar inertia (sphere plus the chain's sliders, per axis, from pybullet's link
+    masses) and ``a_o`` the acceleration the *other* forces (gravity, contacts, holds) give each
+    body, predicted as in the last step: ``(v - v_last) / dt - M^-1 f_link,last``. (Gravity
+    gives every body the same acceleration and drops out of ``J``; the prediction carries the
+    contacts' and holds' forces, which pybullet solves within the step, so that the links do
+    not answer them one step late: without it, ``predict_other_forces=False`` and on the first
+    call, the peak stretch as the bag drops into the net is 4.6 mm at 1 ms and 2.8 mm at
+    0.5 ms instead of the converged 2.3 mm; with it 2.26 mm at both.) The 22 x 22 system is
+    symmetric positive definite and solved by Cholesky, compiled (:func:`_implicit_link_forces`).
+
+    Along the links this is backward Euler: stable at any step (a body the step's contacts
+    or holds make less mobile than ``M`` says only lowers the effective stiffness), exact at
+    rest (``T = k (L - rest)``), and it damps the link modes a step cannot resolve
+    (``sqrt(k / m_node) dt = 1.4`` at 1 ms) numerically. The transverse (geometric)
+    stiffness ``T / L`` stays explicit: :func:`_check_link_step`.
+
+    Attributes
+    ----------
+    body_index: the linked bodies, as indices into ``Item.bodies`` (n,).
+    bodies: those bodies (n,).
+    origin_xz: their planar chains' zero (x, z) [m] (n, 2).
+    a, b: each link's ends, as indices into ``body_index`` (m,).
+    rest_m: rest lengths [m] (m,).
+    k_n_per_m, d_n_s_per_m: link stiffness [N/m] and damping [N s/m].
+    dt_s: the world's time step [s].
+    inv_mass_x, inv_mass_z: 1 / planar inertia of each linked body along x and z [1/kg] (n,).
+    """
+
+    body_index: np.ndarray
+    bodies: tuple[PlanarBody, ...]
+    origin_xz: np.ndarray
     a: np.ndarray
     b: np.ndarray
     rest_m: np.ndarray
     k_n_per_m: float
     d_n_s_per_m: float
-    forces: np.ndarray = field(init=False)
+    dt_s: float
+    inv_mass_x: np.ndarray
+    inv_mass_z: np.ndarray
+    predict_other_forces: bool = True
+    tension_n: np.ndarray = field(init=False, repr=False)
+    stretch_m: np.ndarray = field(init=False, repr=False)
+    forces_n: np.ndarray = field(init=False, repr=False)
+    _w: np.ndarray = field(init=False, repr=False)
+    _prev_v: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        self.forces = np.zeros((int(max(self.a.max(), self.b.max())) + 1, 2))
+        n, m = len(self.bodies), len(self.rest_m)
+        if len(self.body_index) != n or self.origin_xz.shape != (n, 2):
+            raise ValueError("body_index, bodies and origin_xz do not describe the same bodies")
+        if self.a.shape != (m,) or self.b.shape != (m,) or m < 1:
+            raise ValueError("a, b and rest_m do not describe the same links")
+        if np.any(self.a < 0) or np.any(self.b < 0) or np.any(self.a >= n) or np.any(self.b >= n) or np.any(self.a == self.b):
+            raise ValueError("link ends must be two different linked bodies")
+        for name in ("k_n_per_m", "d_n_s_per_m", "dt_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be positive and finite, got {v!r}")
+        for name in ("rest_m", "inv_mass_x", "inv_mass_z"):
+            v = getattr(self, name)
+            if v.shape != ((m,) if name == "rest_m" else (n,)) or not np.all(np.isfinite(v) & (v > 0)):
+                raise ValueError(f"{name} must be positive and finite, one per {'link' if name == 'rest_m' else 'body'}")
+        object.__setattr__(self, "tension_n", np.zeros(m))
+        object.__setattr__(self, "stretch_m", np.zeros(m))
+        object.__setattr__(self, "forces_n", np.zeros((n, 2)))
+        object.__setattr__(self, "_w", np.zeros((m, m)))
+        object.__setattr__(self, "_prev_v", np.zeros((n, 2)))
+
+    def solve(self, state: np.ndarray, follows_last: bool) -> float:
+        """Tensions, stretches and body forces for ``state`` (n, 4: x, z [m], vx, vz [m/s]),
+        into ``tension_n``, ``stretch_m``, ``forces_n``; returns the largest stretch [m].
+        ``follows_last``: ``state`` is one step after the last call's, whose ``forces_n``
+        were applied (then the other forces are predicted from that step, if
+        ``predict_other_forces``)."""
+        return _implicit_link_forces(
+            state, self.a, self.b, self.rest_m, self.k_n_per_m, self.d_n_s_per_m, self.dt_s,
+            self.inv_mass_x, self.inv_mass_z, self._w, self.tension_n, self.stretch_m, self.forces_n,
+            self._prev_v, bool(follows_last and self.predict_other_forces),
+        )
+
+
+@numba.njit(cache=True, nogil=True)
+def _implicit_link_forces(
+    state: np.ndarray, a: np.ndarray, b: np.ndarray, rest: np.ndarray, k: float, c: float,
+    dt: float, inv_mx: np.ndarray, inv_mz: np.ndarray, w: np.ndarray, tension: np.ndarray,
+    stretch: np.ndarray, forces: np.ndarray, prev_v: np.ndarray, lag: bool,
+) -> float:
+    """Link tensions at the linearised end-of-step state (see :class:`_NetLinks`).
+
+    ``state`` (n, 4): each linked body's centre ``x, z`` [m] and ``vx, vz`` [m/s]. Writes the
+    tensions [N], the current stretches [m] and the net force on each body (n, 2) [N];
+    ``w`` (m, m) is scratch. Returns the largest current stretch [m].
+    """
+    m = a.shape[0]
+    n = state.shape[0]
+    ux = np.empty(m)
+    uz = np.empty(m)
+    alpha = k * dt + c
+    vx = np.empty(n)
+    vz = np.empty(n)
+    for i in range(n):
+        vx[i] = state[i, 2]
+        vz[i] = state[i, 3]
+        if lag:  # + dt x (the other forces' acceleration in the last step)
+            vx[i] += state[i, 2] - prev_v[i, 0] - dt * inv_mx[i] * forces[i, 0]
+            vz[i] += state[i, 3] - prev_v[i, 1] - dt * inv_mz[i] * forces[i, 1]
+        prev_v[i, 0] = state[i, 2]
+        prev_v[i, 1] = state[i, 3]
+    for l in range(m):
+        dx = state[b[l], 0] - state[a[l], 0]
+        dz = state[b[l], 1] - state[a[l], 1]
+        length = math.sqrt(dx * dx + dz * dz)
+        ux[l] = dx / length
+        uz[l] = dz / length
+        stretch[l] = length - rest[l]
+        rate = (vx[b[l]] - vx[a[l]]) * ux[l] + (vz[b[l]] - vz[a[l]]) * uz[l]
+        tension[l] = k * stretch[l] + alpha * rate  # right-hand side, solved below
+    # w = I + alpha dt J M^-1 J^T, J[l] = +u_l on body b[l], -u_l on body a[l]
+    for l in range(m):
+        for j in range(l, m):
+            s = 0.0
+            if a[l] == a[j]:
+                s += inv_mx[a[l]] * ux[l] * ux[j] + inv_mz[a[l]] * uz[l] * uz[j]
+            if b[l] == b[j]:
+                s += inv_mx[b[l]] * ux[l] * ux[j] + inv_mz[b[l]] * uz[l] * uz[j]
+            if a[l] == b[j]:
+                s -= inv_mx[a[l]] * ux[l] * ux[j] + inv_mz[a[l]] * uz[l] * uz[j]
+            if b[l] == a[j]:
+                s -= inv_mx[b[l]] * ux[l] * ux[j] + inv_mz[b[l]] * uz[l] * uz[j]
+            s *= alpha * dt
+            if j == l:
+                s += 1.0
+            w[l, j] = s
+            w[j, l] = s
+    # Cholesky (w is symmetric positive definite), then two triangular solves, in place
+    for j in range(m):
+        d = w[j, j]
+        for p in range(j):
+            d -= w[j, p] * w[j, p]
+        d = math.sqrt(d)
+        w[j, j] = d
+        for i in range(j + 1, m):
+            s = w[i, j]
+            for p in range(j):
+                s -= w[i, p] * w[j, p]
+            w[i, j] = s / d
+    for i in range(m):
+        s = tension[i]
+        for p in range(i):
+            s -= w[i, p] * tension[p]
+        tension[i] = s / w[i, i]
+    for i in range(m - 1, -1, -1):
+        s = tension[i]
+        for p in range(i + 1, m):
+            s -= w[p, i] * tension[p]
+        tension[i] = s / w[i, i]
+    for i in range(n):
+        forces[i, 0] = 0.0
+        forces[i, 1] = 0.0
+    top = -math.inf
+    for l in range(m):
+        forces[a[l], 0] += tension[l] * ux[l]
+        forces[a[l], 1] += tension[l] * uz[l]
+        forces[b[l], 0] -= tension[l] * ux[l]
+        forces[b[l], 1] -= tension[l] * uz[l]
+        if stretch[l] > top:
+            top = stretch[l]
+    return top
 
 
 @dataclass
@@ -58,6 +235,7 @@ class Item:
     item_lateral: float
     links: _NetLinks | None = None
     max_link_stretch_m: float = 0.0
+    _links_at: tuple[int, int] | None = field(default=None, repr=False)
 
     @property
     def grip(self) -> PlanarBody:
@@ -77,41 +255,45 @@ class Item:
 
     def positions(self, world: World) -> np.ndarray:
         """World centres of every sphere of the item [m] (n, 3); row 0 is the gripped one."""
-        return np.vstack([world.sphere_positions(b) for b in self.bodies])
+        return world.sphere_positions_of(self.bodies)
 
     def grip_centre(self, world: World) -> np.ndarray:
         """World centre of the gripped sphere [m] (3,)."""
         return world.sphere_positions(self.grip)[0]
 
     def apply_internal_forces(self, world: World) -> None:
-        """Net links: spring-damper forces along each link, applied for the next step."""
-        if self.links is None:
-            return
+        """Net links: the linearly implicit spring-damper tensions (:class:`_NetLinks`) as
+        forces on the linked bodies' planar chains, for the next step. One state query and
+        one force command per linked body (the oranges other than the gripped one have no
+        links and are not touched)."""
         lk = self.links
-        states = [world.body_state(b) for b in self.bodies]
-        pos = np.array([[b.origin[0] + s[0][0], b.origin[2] + s[0][1]] for b, s in zip(self.bodies, states)])
-        vel = np.array([[s[1][0], s[1][1]] for s in states])
-        d = pos[lk.b] - pos[lk.a]
-        length = np.sqrt((d * d).sum(axis=1))
-        unit = d / length[:, None]
-        rate = ((vel[lk.b] - vel[lk.a]) * unit).sum(axis=1)
-        tension = lk.k_n_per_m * (length - lk.rest_m) + lk.d_n_s_per_m * rate
-        f = tension[:, None] * unit
-        forces = lk.forces
-        forces.fill(0.0)
-        np.add.at(forces, lk.a, f)
-        np.subtract.at(forces, lk.b, f)
-        self.max_link_stretch_m = max(self.max_link_stretch_m, float((length - lk.rest_m).max()))
-        for b, fv in zip(self.bodies, forces):
-            world.apply_planar_force(b, fv[0], fv[1])
+        if lk is None:
+            return
+        state = world.planar_states(lk.bodies)
+        state[:, :2] += lk.origin_xz
+        now = (id(world), world.steps)
+        top = lk.solve(state, self._links_at == (now[0], now[1] - 1))
+        self._links_at = now
+        if top > self.max_link_stretch_m:
+            self.max_link_stretch_m = top
+        world.apply_planar_forces(lk.bodies, lk.forces_n)
+
+    @property
+    def link_tensions_n(self) -> np.ndarray:
+        """Tensions of the net links applied by the last :meth:`apply_internal_forces` [N]
+        (empty for items without links)."""
+        return np.zeros(0) if self.links is None else self.links.tension_n.copy()
 
     def link_stretch(self, world: World) -> np.ndarray:
-        """Current stretch of each net link [m] (empty for items without links)."""
-        if self.links is None:
+        """Current stretch of each net link [m] (empty for items without links), from the
+        planar joints (pybullet's link frames, which :meth:`positions` reads, are those at the
+        start of the last step)."""
+        lk = self.links
+        if lk is None:
             return np.zeros(0)
-        pos = self.positions(world)[:, [0, 2]]
-        d = pos[self.links.b] - pos[self.links.a]
-        return np.sqrt((d * d).sum(axis=1)) - self.links.rest_m
+        pos = world.planar_states(lk.bodies)[:, :2] + lk.origin_xz
+        d = pos[lk.b] - pos[lk.a]
+        return np.sqrt((d * d).sum(axis=1)) - lk.rest_m
 
 
 def rest_centre_height(product: Product, floor_z: float = 0.0) -> float:
@@ -164,13 +346,33 @@ def build_product(world: World, product: Product, centre_xz: tuple[float, float]
     raise TypeError(f"cannot build product of type {type(product).__name__}")
 
 
-def _stable_dt(k: float, c: float, m: float) -> float:
-    """Largest step [s] with ``4 k dt^2 / m + 8 c dt / m < 4`` (explicit link forces)."""
-    a, b = 4 * k / m, 8 * c / m
-    return (-b + math.sqrt(b * b + 16 * a)) / (2 * a) * 0.999
+def _check_link_step(product: NetProduct, dt: float) -> None:
+    """The links' transverse (geometric) stiffness ``T / L`` is explicit: a node between two
+    links under tension ``T`` is stable while ``4 (T / L) dt^2 / m < 4``, i.e.
+    ``T < m L / dt^2``. Require that of ``LINK_TENSION_FACTOR`` times the product's weight
+    on the lightest node and the shortest link (raises ``ValueError`` otherwise)."""
+    geom = product.geometry()
+    shortest = float(min(geom.loop_rest_lengths_m.min(), geom.tie_rest_lengths_m.min()))
+    m = product.node.mass_kg
+    need = LINK_TENSION_FACTOR * product.mass_kg * _G
+    if m * shortest / dt**2 <= need:
+        raise ValueError(
+            f"product '{product.product_id}': net links (nodes {m * 1000:.2f} g, shortest link "
+            f"{shortest * 1000:.1f} mm) cannot carry {LINK_TENSION_FACTOR:g} x its weight "
+            f"({need:.2f} N) stably at dt_s = {dt:g} s; use dt_s <= {math.sqrt(m * shortest / need) * 0.999:.5f} s"
+        )
+
+
+def _planar_inverse_masses(world: World, body: PlanarBody) -> tuple[float, float]:
+    """1 / inertia of a single-sphere planar chain along x (both sliders and the sphere move)
+    and along z (the z slider and the sphere) [1/kg], from pybullet's own link masses."""
+    mass = [pb.getDynamicsInfo(body.body_id, j, physicsClientId=world.cid)[0] for j in range(3)]
+    return 1.0 / (mass[0] + mass[1] + mass[2]), 1.0 / (mass[1] + mass[2])
 
 
 def _build_net(world: World, product: NetProduct, x0: float, z0: float) -> Item:
+    dt = world.config.dt_s
+    _check_link_step(product, dt)
     geom = product.geometry()
     lateral = math.sqrt(product.item_friction.mu_static)
     orange, node = product.orange, product.node
@@ -195,16 +397,22 @@ def _build_net(world: World, product: NetProduct, x0: float, z0: float) -> Item:
     a = np.concatenate([loop[:, 0], ties[:, 0]])
     b = np.concatenate([loop[:, 1], ties[:, 1]])
     rest = np.concatenate([geom.loop_rest_lengths_m, geom.tie_rest_lengths_m])
-    k_link, c_link = product.package.link_stiffness_n_per_m, product.package.link_damping_n_s_per_m
-    dt = world.config.dt_s
-    margin = 4 * k_link * dt**2 / node.mass_kg + 8 * c_link * dt / node.mass_kg
-    if margin >= 4.0:
-        raise ValueError(
-            f"product '{product.product_id}': net links (k {k_link:g} N/m, c {c_link:g} N s/m, node "
-            f"{node.mass_kg * 1000:.2f} g) are unstable at dt_s = {dt:g} s; use dt_s <= "
-            f"{_stable_dt(k_link, c_link, node.mass_kg):.5f} s"
-        )
-    links = _NetLinks(a, b, rest, k_link, c_link)
+    linked = np.unique(np.concatenate([a, b]))  # sorted: the gripped orange, then the nodes
+    where = {int(i): j for j, i in enumerate(linked)}
+    inv = np.array([_planar_inverse_masses(world, bodies[i]) for i in linked])
+    links = _NetLinks(
+        body_index=linked,
+        bodies=tuple(bodies[i] for i in linked),
+        origin_xz=np.array([[bodies[i].origin[0], bodies[i].origin[2]] for i in linked]),
+        a=np.array([where[int(i)] for i in a]),
+        b=np.array([where[int(i)] for i in b]),
+        rest_m=rest,
+        k_n_per_m=float(product.package.link_stiffness_n_per_m),
+        d_n_s_per_m=float(product.package.link_damping_n_s_per_m),
+        dt_s=float(dt),
+        inv_mass_x=inv[:, 0].copy(),
+        inv_mass_z=inv[:, 1].copy(),
+    )
     # the tie links pass through the oranges' spheres: no collision between a tie's ends
     for i, j in ties:
         pb.setCollisionFilterPair(

@@ -316,6 +316,7 @@ def _run(
         setpoint = trajectory.sample(t) if trajectory is not None else (palm_start, (0.0, 0.0), (0.0, 0.0))
         world.set_carriage(setpoint[0], setpoint[1])
         # --- the controller
+        row_phase = phase  # the phase this step's output belongs to (the row is recorded with it)
         if phase == "settle":
             out = ctl.hold_open(meas)
         elif phase == "close":
@@ -377,7 +378,7 @@ def _run(
             cf = _finger_contact_summary(contacts)
             est = out.estimate
             rec.add(spheres[:, [0, 2]], (
-                t, PHASES.index(phase), out.fn_ref_n, meas.grip_force_n,
+                t, PHASES.index(row_phase), out.fn_ref_n, meas.grip_force_n,
                 sum(c.normal_force_n for c in contacts), out.gqm,
                 out.slip_raw[0], out.slip_raw[1], out.slip_filtered[0], out.slip_filtered[1],
                 q[0], q[1], centre[0], centre[2],

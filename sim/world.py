@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import pybullet as pb
@@ -430,7 +431,7 @@ class World:
         """Finger joint torques [N m] (``FINGER_JOINTS`` order), for the next step only."""
         pb.setJointMotorControlArray(
             self.gripper.body_id, self.finger_joints, pb.TORQUE_CONTROL,
-            forces=[float(t) for t in tau_nm], physicsClientId=self.cid,
+            forces=np.asarray(tau_nm, dtype=float).tolist(), physicsClientId=self.cid,
         )
 
     def set_carriage(self, position: tuple[float, float], velocity: tuple[float, float]) -> None:
@@ -485,6 +486,30 @@ class World:
         """World centres of an item's spheres [m] (n, 3)."""
         states = pb.getLinkStates(item.body_id, list(item.shape_links), physicsClientId=self.cid)
         return np.array([s[0] for s in states])
+
+    def sphere_positions_of(self, items: Sequence[PlanarBody]) -> np.ndarray:
+        """World centres of the spheres of several items, stacked in order [m] (n, 3): the
+        same numbers as :meth:`sphere_positions` item by item, one query per item."""
+        gls, cid = pb.getLinkStates, self.cid
+        return np.array([s[0] for it in items for s in gls(it.body_id, it.shape_links, physicsClientId=cid)])
+
+    def planar_states(self, items: Sequence[PlanarBody]) -> np.ndarray:
+        """Planar chain coordinates of several items, one row each (n, 4): the x and z slider
+        positions [m] (the main sphere's centre minus ``origin``) and rates [m/s]; one
+        ``getJointStates`` per item."""
+        gjs, cid = pb.getJointStates, self.cid
+        rows = []
+        for it in items:
+            sx, sz = gjs(it.body_id, it.planar_joints[:2], physicsClientId=cid)
+            rows.append((sx[0], sz[0], sx[1], sz[1]))
+        return np.array(rows)
+
+    def apply_planar_forces(self, items: Sequence[PlanarBody], forces_n: np.ndarray) -> None:
+        """Forces (fx, fz) [N] (n, 2) on several items' planar chains for the next step, as
+        :meth:`apply_planar_force` item by item."""
+        sjm, cid, mode = pb.setJointMotorControlArray, self.cid, pb.TORQUE_CONTROL
+        for it, f in zip(items, forces_n.tolist()):
+            sjm(it.body_id, it.planar_joints[:2], mode, forces=f, physicsClientId=cid)
 
     def reset_body(self, item: PlanarBody, x: float = 0.0, z: float = 0.0) -> None:
         """Put a planar body at ``origin + (x, 0, z)`` at rest."""

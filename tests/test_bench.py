@@ -23,6 +23,16 @@ def test_bench_quick_reports_all_figures(capsys) -> None:
     assert res["real_time_factor"]["nominal_ball@2000"] > 0
     assert res["sweep_runs_per_min"]["1"] > 0
     assert res["peak_rss_mb"] > 10
+    # the I/O floor: fingers pressed on the ball (two pad contacts at least), ratio above 1
+    assert res["io_floor_contacts"] >= 2
+    assert res["floor_ratio"] == pytest.approx((res["io_floor_us"] + res["io_floor_step_us"]) / res["io_floor_step_us"])
+    assert res["floor_ratio"] > 1.0
+
+
+def test_io_floor_grips_the_ball_and_measures_positive_costs() -> None:
+    res = bench.measure_io_floor(repeats=1, steps=50)
+    assert res["io_floor_contacts"] >= 2  # both fingers touch
+    assert res["io_floor_us"] > 0 and res["io_floor_step_us"] > 0
 
 
 def test_bench_rejects_bad_repeats(capsys) -> None:
