@@ -233,6 +233,8 @@ class World:
         )
         self.time_s = 0.0
         self.steps = 0
+        self._state_version = 0  # bumped whenever the physics state changes (step, resets)
+        self._planar_cache: dict[int, tuple[int, tuple[float, float, float, float]]] = {}
         self.boxes = (
             BoxGeometry(centre_x_m=0.0),
             BoxGeometry(centre_x_m=self.config.box_spacing_m),
@@ -483,26 +485,57 @@ class World:
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
 
     def sphere_positions(self, item: PlanarBody) -> np.ndarray:
-        """World centres of an item's spheres [m] (n, 3)."""
-        states = pb.getLinkStates(item.body_id, list(item.shape_links), physicsClientId=self.cid)
-        return np.array([s[0] for s in states])
+        """World centres of an item's spheres now [m] (n, 3)."""
+        return self.sphere_positions_of((item,))
 
     def sphere_positions_of(self, items: Sequence[PlanarBody]) -> np.ndarray:
-        """World centres of the spheres of several items, stacked in order [m] (n, 3): the
-        same numbers as :meth:`sphere_positions` item by item, one query per item."""
-        gls, cid = pb.getLinkStates, self.cid
-        return np.array([s[0] for it in items for s in gls(it.body_id, it.shape_links, physicsClientId=cid)])
+        """World centres of the spheres of several items now, stacked in order [m] (n, 3).
+
+        A single-sphere item's centre is its planar chain's origin plus the slider positions
+        (:meth:`planar_states`, shared with the net links within a step); an item with hinged
+        spheres is read from pybullet with forward kinematics (``getLinkStates`` without it
+        returns the link frames at the start of the last step, one step old)."""
+        gls, gjs, cid = pb.getLinkStates, pb.getJointStates, self.cid
+        cache, version = self._planar_cache, self._state_version
+        out: list = []
+        for it in items:
+            if len(it.shape_links) == 1:
+                hit = cache.get(it.body_id)
+                if hit is not None and hit[0] == version:
+                    row = hit[1]
+                else:
+                    sx, sz = gjs(it.body_id, it.planar_joints[:2], physicsClientId=cid)
+                    row = (sx[0], sz[0], sx[1], sz[1])
+                    cache[it.body_id] = (version, row)
+                o = it.origin
+                out.append((o[0] + row[0], o[1], o[2] + row[1]))
+            else:
+                out.extend(
+                    st[0] for st in gls(it.body_id, it.shape_links, computeForwardKinematics=1, physicsClientId=cid)
+                )
+        return np.array(out)
+
+    def _planar_row(self, item: PlanarBody) -> tuple[float, float, float, float]:
+        """(x, z, vx, vz) of an item's sliders [m, m/s], read once per physics state."""
+        hit = self._planar_cache.get(item.body_id)
+        if hit is not None and hit[0] == self._state_version:
+            return hit[1]
+        sx, sz = pb.getJointStates(item.body_id, item.planar_joints[:2], physicsClientId=self.cid)
+        row = (sx[0], sz[0], sx[1], sz[1])
+        self._planar_cache[item.body_id] = (self._state_version, row)
+        return row
 
     def planar_states(self, items: Sequence[PlanarBody]) -> np.ndarray:
         """Planar chain coordinates of several items, one row each (n, 4): the x and z slider
-        positions [m] (the main sphere's centre minus ``origin``) and rates [m/s]; one
-        ``getJointStates`` per item."""
-        gjs, cid = pb.getJointStates, self.cid
-        rows = []
-        for it in items:
-            sx, sz = gjs(it.body_id, it.planar_joints[:2], physicsClientId=cid)
-            rows.append((sx[0], sz[0], sx[1], sz[1]))
-        return np.array(rows)
+        positions [m] (the main sphere's centre minus ``origin``) and rates [m/s]. Read once
+        per physics state (one ``getJointStates`` per item): the net links, the monitor and
+        the recorder share a step's reads; :meth:`step` and this class's resets start afresh
+        (a direct ``pb.resetJointState`` does not: call :meth:`invalidate_state_cache`)."""
+        return np.array([self._planar_row(it) for it in items])
+
+    def invalidate_state_cache(self) -> None:
+        """Forget the cached item states (after changing the physics state behind this class)."""
+        self._state_version += 1
 
     def apply_planar_forces(self, items: Sequence[PlanarBody], forces_n: np.ndarray) -> None:
         """Forces (fx, fz) [N] (n, 2) on several items' planar chains for the next step, as
@@ -517,6 +550,7 @@ class World:
         values = [x, z] + [0.0] * (len(joints) - 2)
         for j, val in zip(joints, values):
             pb.resetJointState(item.body_id, j, val, 0.0, physicsClientId=self.cid)
+        self._state_version += 1
 
     def apply_planar_force(self, item: PlanarBody, fx: float, fz: float) -> None:
         """A force (fx, fz) [N] on the item's planar chain for the next step (its prismatic
@@ -546,6 +580,7 @@ class World:
     def step(self) -> None:
         """Advance the physics by one time step."""
         pb.stepSimulation(physicsClientId=self.cid)
+        self._state_version += 1
         self.steps += 1
         self.time_s = self.steps * self.config.dt_s
 
