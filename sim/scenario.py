@@ -178,13 +178,14 @@ class _Recorder:
         self.n = 0
 
     def add(self, spheres: np.ndarray, row: tuple[float, ...]) -> None:
-        """One row, the values in ``FIELDS`` order."""
+        """One row, the values in ``FIELDS`` order, and the sphere centres (n, 3) [m]."""
         i = self.n
         if i >= len(self.buf):
             self.buf = np.concatenate([self.buf, np.full_like(self.buf, np.nan)])
             self.spheres = np.concatenate([self.spheres, np.full_like(self.spheres, np.nan)])
         self.buf[i] = row
-        self.spheres[i] = spheres
+        self.spheres[i, :, 0] = spheres[:, 0]
+        self.spheres[i, :, 1] = spheres[:, 2]
         self.n += 1
 
     def result(self) -> dict[str, np.ndarray]:
@@ -270,6 +271,7 @@ def _run(
     geom = model.geometry()
     tip_drop = geom.b + geom.c + geom.l2
     step = 0
+    next_start = -math.inf  # earliest start of a phase after the current one [s]
     clock = time.perf_counter if time_stages else (lambda: 0.0)
     stages = dict.fromkeys(("sense", "friction", "control", "actuate", "step", "monitor", "record"), 0.0)
     while True:
@@ -307,10 +309,13 @@ def _run(
                 else:
                     starts.pop("load", None)
                     phases.update(starts)
-        elif trajectory is not None:
+            next_start = -math.inf  # the plan changed: look at the phase starts again
+        elif trajectory is not None and t >= next_start:
             for name, start in phases.items():
                 if PHASES.index(name) > PHASES.index(phase) and t >= start:
                     phase = name
+            later = [st for name, st in phases.items() if PHASES.index(name) > PHASES.index(phase)]
+            next_start = min(later, default=math.inf)
         if t >= t_end:
             break
         setpoint = trajectory.sample(t) if trajectory is not None else (palm_start, (0.0, 0.0), (0.0, 0.0))
@@ -377,14 +382,15 @@ def _run(
         if step % config.record_every == 0:
             cf = _finger_contact_summary(contacts)
             est = out.estimate
-            rec.add(spheres[:, [0, 2]], (
+            ql, tl = q.tolist(), tau.tolist()
+            rec.add(spheres, (
                 t, PHASES.index(row_phase), out.fn_ref_n, meas.grip_force_n,
                 sum(c.normal_force_n for c in contacts), out.gqm,
                 out.slip_raw[0], out.slip_raw[1], out.slip_filtered[0], out.slip_filtered[1],
-                q[0], q[1], centre[0], centre[2],
-                est.pose[0] if est is not None else math.nan, est.pose[1] if est is not None else math.nan,
-                pen, tau[0], tau[1], tau[2], tau[3], float(sum(friction.kinetic.values())),
-                q[2], q[3], q[4], q[5], out.mass_kg,
+                ql[0], ql[1], float(centre[0]), float(centre[2]),
+                float(est.pose[0]) if est is not None else math.nan, float(est.pose[1]) if est is not None else math.nan,
+                pen, tl[0], tl[1], tl[2], tl[3], float(sum(friction.kinetic.values())),
+                ql[2], ql[3], ql[4], ql[5], out.mass_kg,
                 *cf[0], *cf[1],
             ))
         c6 = clock()

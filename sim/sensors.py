@@ -110,10 +110,10 @@ class PadSensors:
         world = self.world
         cid = world.cid
         states = self._pad_link_states() if states is None else states
-        frames = {}
-        for pad, st in zip(PAD_FRAMES, states):
-            frames[pad] = (st[4], pb.getMatrixFromQuaternion(st[5], physicsClientId=cid))
+        by_pad = dict(zip(PAD_FRAMES, states))
+        for pad, st in by_pad.items():
             self.phalanx_states[self._pad_phalanx[pad]] = st
+        frames: dict[str, tuple] = {}  # pad frame origin and rotation, for the pads touched
         static = world.static_body_ids
         link_to_phalanx = world.link_to_phalanx
         out: list[TrueContact] = []
@@ -125,7 +125,11 @@ class PadSensors:
             if phalanx is None:
                 continue
             pad = self._phalanx_pad[phalanx]
-            (ox, oy, oz), m = frames[pad]
+            frame = frames.get(pad)
+            if frame is None:
+                st = by_pad[pad]
+                frame = frames[pad] = (st[4], pb.getMatrixFromQuaternion(st[5], physicsClientId=cid))
+            (ox, oy, oz), m = frame
             p = c[5]
             n = c[7]
             # pad frame axes are the rotation's columns: x = inward normal, y along, z across
