@@ -1,6 +1,6 @@
 """sdh-control: the controller library for a Schunk Dextrous Hand-style gripper.
 
-Pure Pinocchio/numpy; it never imports pybullet. It consumes measurements (joint positions
+Pinocchio, numpy and numba (its fixed-size hot paths are compiled); it never imports pybullet. It consumes measurements (joint positions
 and velocities, tactile pad readings) and returns joint torques, so the same code can drive
 the simulator in ``sim`` or a real hand. Conventions: ``docs/conventions.md``.
 """

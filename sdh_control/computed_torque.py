@@ -239,6 +239,8 @@ class ComputedTorque:
         model = self.model
         x = np.asarray(x, dtype=float)
         x_dot = np.asarray(x_dot, dtype=float)
+        if x.shape != (3,) or x_dot.shape != (3,):
+            raise ValueError(f"x and x_dot must have shape (3,), got {x.shape} and {x_dot.shape}")
         a_c = np.zeros(2) if carriage_acc is None else np.asarray(carriage_acc, dtype=float)
         if kinematics is None:
             model.update(q, v)

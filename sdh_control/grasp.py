@@ -323,11 +323,13 @@ def grasp_quality(H_planar: ArrayLike) -> GraspQuality:
     )
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def isotropy_3(H: NDArray[np.float64]) -> float:
     """Q2 = sigma_min / sigma_max of a 3 x n matrix, from the eigenvalues of the symmetric
     3 x 3 ``H H^T`` in closed form (Smith's trigonometric method); a fast path for the control
-    loop (compiled), equal to :func:`grasp_quality`'s ``q2`` (tested). No input checks."""
+    loop (compiled), equal to :func:`grasp_quality`'s ``q2`` to about 1e-7 absolute (tested;
+    a rank-deficient H, e.g. both contacts on proximal pads, gives about 1e-7 instead of 0).
+    No input checks."""
     a = np.zeros((3, 3))
     for r in range(3):
         for c in range(r, 3):

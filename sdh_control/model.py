@@ -272,7 +272,7 @@ class HandModel:
         """6 x nv world-aligned Jacobian (linear rows first) of the frame of the pad's phalanx,
         and that frame's world position [m] (after :meth:`update`)."""
         fid = self._pad_parent_frame[pad]
-        return pin.getFrameJacobian(self.model, self.data, fid, _LWA), self.data.oMf[fid].translation
+        return pin.getFrameJacobian(self.model, self.data, fid, _LWA), self.data.oMf[fid].translation.copy()
 
     def parent_frame_motion(self, pad: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """World position [m], linear and angular velocity [m/s, rad/s] and the zero-joint-
@@ -281,7 +281,7 @@ class HandModel:
         fid = self._pad_parent_frame[pad]
         vel = pin.getFrameVelocity(self.model, self.data, fid, _LWA)
         acc = pin.getFrameAcceleration(self.model, self.data, fid, _LWA)
-        return self.data.oMf[fid].translation, vel.linear, vel.angular, acc.linear, acc.angular
+        return self.data.oMf[fid].translation.copy(), vel.linear, vel.angular, acc.linear, acc.angular
 
     def point_velocity(self, pad: str, point_world: np.ndarray) -> np.ndarray:
         """World velocity [m/s] of that material point (after :meth:`update` with ``v``)."""

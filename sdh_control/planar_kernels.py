@@ -5,8 +5,10 @@ costs a microsecond or more of call overhead, which made the controller several 
 than the physics step. These kernels do the arithmetic of :mod:`sdh_control.grasp_kinematics`
 and :mod:`sdh_control.computed_torque` in explicit loops, compiled once and cached on disk.
 They take plain arrays (Pinocchio's placements and Jacobians, the contact frames) and return
-plain arrays; the modules above keep the meaning, the checks and the result types, and the
-tests check these kernels against numpy and Pinocchio (``tests/test_planar_kernels.py``).
+plain arrays; the modules above keep the meaning, the checks and the result types of their
+own functions (``sphere_centre`` and ``isotropy_3`` are these compiled functions themselves:
+they take arrays), and the tests check these kernels against numpy and Pinocchio
+(``tests/test_planar_kernels.py``).
 
 Shapes: two contacts (finger 1, finger 2); world axes (x, y, z) with the plane x-z; contact
 frame columns (normal, tangent, binormal); the hand Jacobian ``J`` (4 x 4) is block diagonal,
@@ -38,7 +40,9 @@ __all__ = [
     "max_grip",
 ]
 
-_JIT = dict(cache=True, nogil=True)
+#: compiled once, cached on disk; numpy's error model: a division by zero gives inf or NaN (which
+#: the callers' finiteness checks catch), not ZeroDivisionError
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @numba.njit(**_JIT)
@@ -145,7 +149,9 @@ def planar_grasp_matrix_fast(positions, rotations):
 @numba.njit(**_JIT)
 def grasp_pinv(G):
     """Moore-Penrose inverse ``G^T (G G^T)^-1`` of a full-row-rank 3 x n matrix (n x 3), the
-    3 x 3 inverse by its adjugate. Raises ValueError when ``G G^T`` is singular."""
+    3 x 3 inverse by its adjugate. Raises ``numpy.linalg.LinAlgError`` (a ValueError) when
+    ``G G^T`` is singular or within 1e-14 of it (relative to its diagonal product), i.e. for
+    coincident contacts."""
     n = G.shape[1]
     a = np.zeros((3, 3))
     for r in range(3):
@@ -160,7 +166,7 @@ def grasp_pinv(G):
     det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
     scale = abs(a[0, 0] * a[1, 1] * a[2, 2]) + 1e-300
     if not abs(det) > 1e-14 * scale:
-        raise ValueError("G G^T is singular: the contacts do not span the plane's wrenches")
+        raise np.linalg.LinAlgError("G G^T is singular: the contacts do not span the plane's wrenches")
     inv = np.empty((3, 3))
     inv[0, 0] = c00
     inv[1, 0] = c01
@@ -182,10 +188,15 @@ def grasp_pinv(G):
 @numba.njit(**_JIT)
 def solve_block_diagonal(A, b, transpose):
     """Solve ``A x = b`` (or ``A^T x = b``) for a 4 x 4 matrix made of two 2 x 2 diagonal
-    blocks (the planar two-finger hand Jacobian). A singular block (a contact on a proximal
-    pad has no distal column) gets the minimum-norm least-squares solution, ``A^+ b`` with
-    ``A^+ = A^T / |A|_F^2`` for a rank-one block and 0 for a zero block, as numpy's
-    ``lstsq`` would give."""
+    blocks (the planar two-finger hand Jacobian), by Cramer's rule per block, as
+    ``np.linalg.solve`` would. An exactly singular block (a contact on a proximal pad has no
+    distal column) gets the minimum-norm least-squares solution, ``A^+ b`` with
+    ``A^+ = A^T / |A|_F^2`` for a rank-one block and 0 for a zero block, as ``lstsq`` would
+    give. NaN in a block gives NaN. Raises ValueError when an off-diagonal block is not zero."""
+    for r in range(2):
+        for c in range(2, 4):
+            if A[r, c] != 0.0 or A[c, r] != 0.0:
+                raise ValueError("the hand Jacobian must be block diagonal (one finger per contact)")
     x = np.zeros(4)
     for i in range(2):
         o = 2 * i
@@ -195,7 +206,7 @@ def solve_block_diagonal(A, b, transpose):
         r0, r1 = b[o], b[o + 1]
         det = a * d - bb * c
         fro = a * a + bb * bb + c * c + d * d
-        if abs(det) > 1e-12 * fro:
+        if det != 0.0 or not math.isfinite(det):
             x[o] = (d * r0 - bb * r1) / det
             x[o + 1] = (a * r1 - c * r0) / det
         elif fro > 0.0:
@@ -382,6 +393,8 @@ def estimate_terms(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carria
 def max_grip(tau_grip, tau, fn_n, effort):
     """Largest total grip force [N] the torque limits ``effort`` allow when the grip torques
     ``tau_grip`` (computed for ``fn_n``) scale linearly with it and the rest of ``tau`` stays."""
+    if tau.shape[0] != effort.shape[0] or tau_grip.shape[0] != effort.shape[0]:
+        raise ValueError("tau_grip, tau and effort must have the same length")
     if fn_n <= 1e-9:
         return math.inf
     best = math.inf

@@ -225,7 +225,7 @@ class PadReading:
         return self.cop_m[1]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _pressure_moments(p: np.ndarray, u_centres: np.ndarray, v_centres: np.ndarray) -> tuple[float, float, float]:
     """Sum of the pressures, negative ones counted as zero [Pa], and its first moments about
     the pad frame's axes [Pa m] (compiled: a frame is read every control tick). NaN or inf

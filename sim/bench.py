@@ -96,6 +96,9 @@ def measure_io_floor(repeats: int = 3, steps: int = 2000) -> dict[str, float]:
         joints, cj = world.all_joints, world.carriage_joints
         n_contacts = len(pb.getContactPoints(bodyA=gid, physicsClientId=cid))
 
+        fj = world.finger_joints
+        hold = [0.0] * 4  # the position motors keep the grip; the call costs the same
+
         def io() -> None:
             pb.getJointStates(gid, joints, physicsClientId=cid)
             pb.getLinkStates(gid, pads, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=cid)
@@ -105,7 +108,9 @@ def measure_io_floor(repeats: int = 3, steps: int = 2000) -> dict[str, float]:
                 gid, cj, pb.POSITION_CONTROL, targetPositions=list(palm), targetVelocities=[0.0, 0.0],
                 forces=[5000.0] * 2, positionGains=[0.2, 0.2], velocityGains=[1.0, 1.0], physicsClientId=cid,
             )
-            pb.getLinkStates(body.body_id, links, physicsClientId=cid)
+            pb.setJointMotorControlArray(gid, fj, pb.TORQUE_CONTROL, forces=hold, physicsClientId=cid)
+            world.invalidate_state_cache()  # the sphere positions are read afresh, as after a step
+            world.sphere_positions_of(item.bodies)
 
         def step() -> None:
             pb.stepSimulation(physicsClientId=cid)

@@ -129,7 +129,7 @@ class _NetLinks:
         )
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _implicit_link_forces(
     state: np.ndarray, a: np.ndarray, b: np.ndarray, rest: np.ndarray, k: float, c: float,
     dt: float, inv_mx: np.ndarray, inv_mz: np.ndarray, w: np.ndarray, tension: np.ndarray,
@@ -271,7 +271,7 @@ class Item:
             return
         state = world.planar_states(lk.bodies)
         state[:, :2] += lk.origin_xz
-        now = (id(world), world.steps)
+        now = (id(world), world.physics_steps)
         top = lk.solve(state, self._links_at == (now[0], now[1] - 1))
         self._links_at = now
         if top > self.max_link_stretch_m:
@@ -286,8 +286,7 @@ class Item:
 
     def link_stretch(self, world: World) -> np.ndarray:
         """Current stretch of each net link [m] (empty for items without links), from the
-        planar joints (pybullet's link frames, which :meth:`positions` reads, are those at the
-        start of the last step)."""
+        planar joints."""
         lk = self.links
         if lk is None:
             return np.zeros(0)

@@ -26,7 +26,7 @@ __all__ = ["taxel_integrals_into", "GL_NODES", "GL_WEIGHTS"]
 GL_NODES, GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def taxel_integrals_into(
     out: np.ndarray, u_edges: np.ndarray, v_edges: np.ndarray, pitch: float,
     u: float, v: float, a: float, nodes: np.ndarray, weights: np.ndarray,

@@ -342,7 +342,7 @@ def _run(
                     meas, setpoint, mode, ramp=(t - t_phase) / (0.5 * config.squeeze_s),
                     probing=t < lift_end, true_pose=true_pose,
                 )
-            except (np.linalg.LinAlgError, FloatingPointError) as exc:
+            except (ValueError, ArithmeticError) as exc:  # LinAlgError is a ValueError
                 diverged_reason = f"controller failed at t = {t:.4f} s: {exc}"
                 break
         tau = out.tau_nm

@@ -234,6 +234,8 @@ class World:
         self.time_s = 0.0
         self.steps = 0
         self._state_version = 0  # bumped whenever the physics state changes (step, resets)
+        #: steps taken since the world was built (``reset_clock`` does not reset it)
+        self.physics_steps = 0
         self._planar_cache: dict[int, tuple[int, tuple[float, float, float, float]]] = {}
         self.boxes = (
             BoxGeometry(centre_x_m=0.0),
@@ -581,6 +583,7 @@ class World:
         """Advance the physics by one time step."""
         pb.stepSimulation(physicsClientId=self.cid)
         self._state_version += 1
+        self.physics_steps += 1
         self.steps += 1
         self.time_s = self.steps * self.config.dt_s
 

@@ -123,3 +123,40 @@ def test_sphere_centre_recovers_a_known_sphere_and_falls_back_to_the_midpoint() 
     assert np.isnan(r)
     c, r = sphere_centre(points, np.array([[-1.0, 0, 0], [1.0, 0, 0]]))  # facing away: R < 0
     assert np.isnan(r)
+
+
+def test_block_solve_edges_follow_numpy() -> None:
+    """NaN propagates; nearly (not exactly) singular blocks are solved, as np.linalg.solve
+    does; off-diagonal blocks are refused."""
+    a = np.eye(4)
+    a[0, 0] = np.nan
+    x = solve_block_diagonal(a, np.ones(4), False)
+    assert np.isnan(x[:2]).any() and np.all(x[2:] == 1.0)
+    a = np.eye(4)
+    a[:2, :2] = [[1.0, 1.0], [1.0, 1.0 + 1e-13]]
+    b = np.array([1.0, 1.0, 2.0, 3.0])
+    np.testing.assert_allclose(solve_block_diagonal(a, b, False), np.linalg.solve(a, b), rtol=1e-3)
+    a = np.eye(4)
+    a[0, 3] = 0.1
+    with pytest.raises(ValueError, match="block diagonal"):
+        solve_block_diagonal(a, b, False)
+
+
+def test_grasp_pinv_raises_linalg_error_for_coincident_contacts() -> None:
+    g = np.array([[1.0, 0, 1, 0], [0, 1.0, 0, 1], [0, 0, 0, 0]])
+    with pytest.raises(np.linalg.LinAlgError):
+        grasp_pinv(g)
+
+
+def test_max_grip_checks_lengths_and_matches_the_linear_bound() -> None:
+    from sdh_control.planar_kernels import max_grip
+
+    tau_grip = np.array([0.1, -0.05, 0.2, 0.0])
+    tau = tau_grip + np.array([0.3, 0.1, -0.2, 0.5])
+    effort = np.array([2.1, 1.4, 2.1, 1.4])
+    fn = 2.0
+    # joint k allows f with |tau_grip_k / fn| f + sign-aligned rest <= effort
+    expect = min((e - np.sign(u) * (t - g)) / abs(u / fn) for u, t, g, e in zip(tau_grip / fn * fn, tau, tau_grip, effort) if u != 0)
+    assert max_grip(tau_grip, tau, fn, effort) == pytest.approx(expect, rel=1e-12)
+    with pytest.raises(ValueError, match="same length"):
+        max_grip(tau_grip, tau, fn, effort[:2])
