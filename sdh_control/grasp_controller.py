@@ -182,8 +182,9 @@ class GraspController:
     # ------------------------------------------------------------------ close
     def close(self, meas: Measurement) -> tuple[ControlOutput, bool]:
         """Close both fingers (proximal at ``close_speed_rad_s``, distal keeping the pad
-        orientation); a finger stops where its pads feel contact. Returns the output and
-        whether both fingers touch."""
+        orientation); a finger stops where its pads feel contact, and closes on if it stops
+        feeling it (the item was pushed off it before the other finger arrived). Returns the
+        output and whether both fingers touch."""
         c = self.config
         q, v = meas.q, meas.v
         qf = q[self._fi]
@@ -191,9 +192,13 @@ class GraspController:
             self._q_ref = qf.copy()
         for f in (1, 2):
             j = 2 * (f - 1)
-            if not self._stopped[f - 1] and meas.finger_in_contact(f):
+            touching = meas.finger_in_contact(f)
+            if not self._stopped[f - 1] and touching:
                 self._stopped[f - 1] = True
                 self._q_ref[j : j + 2] = qf[j : j + 2]
+            elif self._stopped[f - 1] and not touching:
+                # the item moved off this finger while the other was still closing: close on
+                self._stopped[f - 1] = False
             if not self._stopped[f - 1]:
                 self._q_ref[j] = min(self._q_ref[j] + c.close_speed_rad_s * c.dt_s, 1.2)
                 self._q_ref[j + 1] = self._q_ref[1 + j] - c.close_speed_rad_s * c.dt_s

@@ -80,8 +80,13 @@ def test_close_advances_reference_and_stops_finger_on_contact(hand):
     out, both = ctl.close(meas(q_open, touch=(True, True)))
     assert both
     np.testing.assert_allclose(out.tau_nm - g, 0.0, atol=1e-12)
-    # once stopped a finger stays stopped even if its pad loses contact for a tick
-    out, both = ctl.close(meas(q_open, touch=(False, False)))
+    # a stopped finger that stops feeling the item (pushed off it before the other finger
+    # arrived) closes on from where it stopped; the other stays where it is
+    out, both = ctl.close(meas(q_open, touch=(False, True)))
+    assert not both
+    np.testing.assert_allclose(out.tau_nm[:2] - g[:2], cfg.close_kp * step * np.array([1, -1]), rtol=1e-9)
+    np.testing.assert_allclose(out.tau_nm[2:] - g[2:], 0.0, atol=1e-12)
+    out, both = ctl.close(meas(q_open, touch=(True, True)))  # touches again: both stop there
     assert both
     np.testing.assert_allclose(out.tau_nm - g, 0.0, atol=1e-12)
 
