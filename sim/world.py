@@ -237,6 +237,8 @@ class World:
         #: steps taken since the world was built (``reset_clock`` does not reset it)
         self.physics_steps = 0
         self._planar_cache: dict[int, tuple[int, tuple[float, float, float, float]]] = {}
+        self._slider_joints: dict[int, list[int]] = {}  # per item body: its x and z sliders
+        self._origins: dict[int, tuple[float, float, float]] = {}  # per item body: chain origin [m]
         self.boxes = (
             BoxGeometry(centre_x_m=0.0),
             BoxGeometry(centre_x_m=self.config.box_spacing_m),
@@ -497,35 +499,41 @@ class World:
         (:meth:`planar_states`, shared with the net links within a step); an item with hinged
         spheres is read from pybullet with forward kinematics (``getLinkStates`` without it
         returns the link frames at the start of the last step, one step old)."""
-        gls, gjs, cid = pb.getLinkStates, pb.getJointStates, self.cid
-        cache, version = self._planar_cache, self._state_version
+        gls, cid = pb.getLinkStates, self.cid
         out: list = []
+        singles = [it for it in items if len(it.shape_links) == 1]
+        rows = iter(self._planar_rows(singles)) if singles else iter(())
         for it in items:
             if len(it.shape_links) == 1:
-                hit = cache.get(it.body_id)
-                if hit is not None and hit[0] == version:
-                    row = hit[1]
-                else:
-                    sx, sz = gjs(it.body_id, it.planar_joints[:2], physicsClientId=cid)
-                    row = (sx[0], sz[0], sx[1], sz[1])
-                    cache[it.body_id] = (version, row)
-                o = it.origin
-                out.append((o[0] + row[0], o[1], o[2] + row[1]))
+                x, z, _vx, _vz = next(rows)
+                ox, oy, oz = self._origins[it.body_id]
+                out.append((ox + x, oy, oz + z))
             else:
                 out.extend(
                     st[0] for st in gls(it.body_id, it.shape_links, computeForwardKinematics=1, physicsClientId=cid)
                 )
         return np.array(out)
 
-    def _planar_row(self, item: PlanarBody) -> tuple[float, float, float, float]:
-        """(x, z, vx, vz) of an item's sliders [m, m/s], read once per physics state."""
-        hit = self._planar_cache.get(item.body_id)
-        if hit is not None and hit[0] == self._state_version:
-            return hit[1]
-        sx, sz = pb.getJointStates(item.body_id, item.planar_joints[:2], physicsClientId=self.cid)
-        row = (sx[0], sz[0], sx[1], sz[1])
-        self._planar_cache[item.body_id] = (self._state_version, row)
-        return row
+    def _planar_rows(self, items: Sequence[PlanarBody]) -> list[tuple[float, float, float, float]]:
+        """(x, z, vx, vz) of each item's sliders [m, m/s], read once per physics state."""
+        gjs, cid = pb.getJointStates, self.cid
+        cache, version = self._planar_cache, self._state_version
+        rows = []
+        for it in items:
+            body = it.body_id
+            hit = cache.get(body)
+            if hit is not None and hit[0] == version:
+                rows.append(hit[1])
+                continue
+            joints = self._slider_joints.get(body)
+            if joints is None:
+                joints = self._slider_joints[body] = list(it.planar_joints[:2])
+                self._origins[body] = tuple(float(c) for c in it.origin)
+            sx, sz = gjs(body, joints, physicsClientId=cid)
+            row = (sx[0], sz[0], sx[1], sz[1])
+            cache[body] = (version, row)
+            rows.append(row)
+        return rows
 
     def planar_states(self, items: Sequence[PlanarBody]) -> np.ndarray:
         """Planar chain coordinates of several items, one row each (n, 4): the x and z slider
@@ -533,7 +541,7 @@ class World:
         per physics state (one ``getJointStates`` per item): the net links, the monitor and
         the recorder share a step's reads; :meth:`step` and this class's resets start afresh
         (a direct ``pb.resetJointState`` does not: call :meth:`invalidate_state_cache`)."""
-        return np.array([self._planar_row(it) for it in items])
+        return np.array(self._planar_rows(items))
 
     def invalidate_state_cache(self) -> None:
         """Forget the cached item states (after changing the physics state behind this class)."""
