@@ -163,10 +163,7 @@ def grip_internal_force(kin: GraspKinematics, fn_n: float) -> np.ndarray:
 
 def _phalanx_motion(model: HandModel, kin: GraspKinematics) -> np.ndarray:
     """(2, 5, 3) motion of each contact's phalanx frame (``HandModel.parent_frame_motion``)."""
-    motion = np.empty((2, 5, 3))
-    for i, c in enumerate(kin.contacts):
-        motion[i] = model.parent_frame_motion(c.pad)
-    return motion
+    return model.parent_frame_motions((kin.contacts[0].pad, kin.contacts[1].pad))
 
 
 class ComputedTorque:

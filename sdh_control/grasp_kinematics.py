@@ -106,18 +106,7 @@ def contact_inputs(
     (after ``model.update``): pad frame rotations (2, 3, 3) and positions (2, 3) [m], the
     points in their pad frames (2, 3) [m], the parent phalanx frames' world-aligned Jacobians
     (2, 6, nv) and positions (2, 3) [m]."""
-    pad_rot = np.empty((2, 3, 3))
-    pad_pos = np.empty((2, 3))
-    local = np.empty((2, 3))
-    parent_jac = np.empty((2, 6, model.nv))
-    parent_pos = np.empty((2, 3))
-    for i, c in enumerate(contacts):
-        placement = model.placement(c.pad)
-        pad_rot[i] = placement.rotation
-        pad_pos[i] = placement.translation
-        local[i] = c.local
-        parent_jac[i], parent_pos[i] = model.parent_frame_jacobian(c.pad)
-    return pad_rot, pad_pos, local, parent_jac, parent_pos
+    return model.contact_frame_data(contacts)
 
 
 def grasp_kinematics(

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -282,6 +283,41 @@ class HandModel:
         vel = pin.getFrameVelocity(self.model, self.data, fid, _LWA)
         acc = pin.getFrameAcceleration(self.model, self.data, fid, _LWA)
         return self.data.oMf[fid].translation.copy(), vel.linear, vel.angular, acc.linear, acc.angular
+
+    def contact_frame_data(self, points: tuple[PadPoint, PadPoint]) -> tuple[np.ndarray, ...]:
+        """For two pad points, in one pass (after :meth:`update`): the pad frames' world
+        rotations (2, 3, 3) and positions (2, 3) [m], the points in their pad frames (2, 3)
+        [m], and the phalanx frames' world-aligned Jacobians (2, 6, nv) and positions (2, 3)
+        [m] (as :meth:`placement`, :attr:`PadPoint.local` and :meth:`parent_frame_jacobian`)."""
+        model, data = self.model, self.data
+        oMf = data.oMf
+        pad_rot = np.empty((2, 3, 3))
+        pad_pos = np.empty((2, 3))
+        local = np.empty((2, 3))
+        parent_jac = np.empty((2, 6, self.nv))
+        parent_pos = np.empty((2, 3))
+        for i, p in enumerate(points):
+            placement = oMf[self._frame_ids[p.pad]]
+            pad_rot[i] = placement.rotation
+            pad_pos[i] = placement.translation
+            local[i] = p.local
+            fid = self._pad_parent_frame[p.pad]
+            parent_jac[i] = pin.getFrameJacobian(model, data, fid, _LWA)
+            parent_pos[i] = oMf[fid].translation
+        return pad_rot, pad_pos, local, parent_jac, parent_pos
+
+    def parent_frame_motions(self, pads: Sequence[str]) -> np.ndarray:
+        """:meth:`parent_frame_motion` of several pads' phalanx frames as one array
+        (n, 5, 3): position, linear and angular velocity, linear and angular drift
+        acceleration (after :meth:`update` with ``v``)."""
+        model, data = self.model, self.data
+        out = np.empty((len(pads), 5, 3))
+        for i, pad in enumerate(pads):
+            fid = self._pad_parent_frame[pad]
+            out[i, 0] = data.oMf[fid].translation
+            out[i, 1:3] = pin.getFrameVelocity(model, data, fid, _LWA).vector.reshape(2, 3)
+            out[i, 3:5] = pin.getFrameAcceleration(model, data, fid, _LWA).vector.reshape(2, 3)
+        return out
 
     def point_velocity(self, pad: str, point_world: np.ndarray) -> np.ndarray:
         """World velocity [m/s] of that material point (after :meth:`update` with ``v``)."""

@@ -192,3 +192,24 @@ def test_pin_spatial_algebra_agrees(hand: HandModel) -> None:
     data = model.createData()
     jac = pin.computeFrameJacobian(model, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
     np.testing.assert_allclose(hand.point_jacobian(pad, p), jac[:3], atol=1e-12)
+
+
+def test_batched_frame_data_equals_the_per_pad_queries(hand: HandModel) -> None:
+    """contact_frame_data and parent_frame_motions (the control loop's one-pass reads) give
+    exactly what placement, PadPoint.local, parent_frame_jacobian and parent_frame_motion give."""
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        q = hand.configuration((rng.uniform(-0.1, 0.1), rng.uniform(0.1, 0.4)), rng.uniform(-0.6, 0.6, 4))
+        hand.update(q, rng.normal(size=hand.nv))
+        points = (PadPoint("f1_proximal_pad", 0.01, 0.01), PadPoint("f2_distal_pad", 0.03, 0.004))
+        rot, pos, local, jac, origin = hand.contact_frame_data(points)
+        motion = hand.parent_frame_motions([p.pad for p in points])
+        for i, p in enumerate(points):
+            np.testing.assert_array_equal(rot[i], hand.placement(p.pad).rotation)
+            np.testing.assert_array_equal(pos[i], hand.placement(p.pad).translation)
+            np.testing.assert_array_equal(local[i], p.local)
+            j, o = hand.parent_frame_jacobian(p.pad)
+            np.testing.assert_array_equal(jac[i], j)
+            np.testing.assert_array_equal(origin[i], o)
+            for k, vec in enumerate(hand.parent_frame_motion(p.pad)):
+                np.testing.assert_array_equal(motion[i, k], vec)
