@@ -246,6 +246,19 @@ def _pressure_moments(p: np.ndarray, u_centres: np.ndarray, v_centres: np.ndarra
     return total + bad, su, sv
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def pad_reading_values(
+    p: np.ndarray, u_centres: np.ndarray, v_centres: np.ndarray, taxel_area_m2: float
+) -> tuple[float, float, float]:
+    """Total normal force [N] (non-finite when any pressure is) and centre of pressure (u, v)
+    [m] of one frame of taxel pressures ``p`` [Pa]: the arithmetic of :func:`read_pad`
+    without its checks (compiled, callable from other kernels)."""
+    total, su, sv = _pressure_moments(p, u_centres, v_centres)
+    if total > 0.0 and math.isfinite(total):
+        return total * taxel_area_m2, su / total, sv / total
+    return total * taxel_area_m2, 0.0, 0.0
+
+
 def read_pad(
     geometry: PadGeometry,
     pressures_pa: ArrayLike,
@@ -280,15 +293,9 @@ def read_pad(
         raise ValueError(
             f"pressures_pa must have shape {(geometry.rows, geometry.cols)}, got {p.shape}"
         )
-    total, su, sv = _pressure_moments(p, geometry._u_centres, geometry._v_centres)
-    if not math.isfinite(total):
+    force, cop_u, cop_v = pad_reading_values(p, geometry._u_centres, geometry._v_centres, geometry.taxel_area_m2)
+    if not math.isfinite(force):
         raise ValueError("pressures_pa must be finite (found NaN or inf)")
-    if total > 0.0:
-        cop_u = su / total
-        cop_v = sv / total
-    else:
-        cop_u = cop_v = 0.0
-    force = total * geometry.taxel_area_m2
     return PadReading(force, (cop_u, cop_v), force > threshold_n)
 
 

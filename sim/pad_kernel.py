@@ -20,7 +20,9 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["taxel_integrals_into", "GL_NODES", "GL_WEIGHTS"]
+from sdh_control.tactile import pad_reading_values
+
+__all__ = ["taxel_integrals_into", "patch_into", "pad_frame_into", "GL_NODES", "GL_WEIGHTS"]
 
 #: 4-point Gauss-Legendre nodes and weights on [-1, 1]
 GL_NODES, GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
@@ -95,3 +97,38 @@ def taxel_integrals_into(
                 out[row, j] += val
                 total += val
     return total
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def patch_into(
+    out: np.ndarray, u_edges: np.ndarray, v_edges: np.ndarray, pitch: float, taxel_area: float,
+    u: float, v: float, force: float, a: float, nodes: np.ndarray, weights: np.ndarray,
+) -> float:
+    """Taxel pressures [Pa] of one patch of radius ``a`` [m] at ``(u, v)`` [m] carrying
+    ``force`` [N] into ``out``: the integrals scaled so that ``sum(out) * taxel_area`` equals
+    the force (zero when the patch misses the pad). Returns the share of the ideal patch
+    that lies on the pad, in [0, 1]."""
+    total = taxel_integrals_into(out, u_edges, v_edges, pitch, u, v, a, nodes, weights)
+    fraction = min(total / (2.0 * math.pi * a**3 / 3.0), 1.0)
+    if total > 0.0 and force > 0.0:
+        out *= force / (total * taxel_area)
+    else:
+        out[:, :] = 0.0
+    return fraction
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def pad_frame_into(
+    p: np.ndarray, scratch: np.ndarray, u_edges: np.ndarray, v_edges: np.ndarray, pitch: float,
+    taxel_area: float, u_centres: np.ndarray, v_centres: np.ndarray, patches: np.ndarray,
+    nodes: np.ndarray, weights: np.ndarray,
+) -> tuple[float, float, float]:
+    """One pad's frame from its contacts in one call: the sum of :func:`patch_into` of each
+    row ``(u, v, force, a)`` of ``patches`` into ``p`` [Pa] (``scratch`` is work space), then
+    its total force [N] and centre of pressure (u, v) [m] as ``read_pad`` computes them."""
+    p[:, :] = 0.0
+    for k in range(patches.shape[0]):
+        patch_into(scratch, u_edges, v_edges, pitch, taxel_area, patches[k, 0], patches[k, 1],
+                   patches[k, 2], patches[k, 3], nodes, weights)
+        p += scratch
+    return pad_reading_values(p, u_centres, v_centres, taxel_area)

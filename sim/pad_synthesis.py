@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 
 from sdh_control.tactile import PadGeometry
 from sdh_control.validation import require_finite, require_nonnegative, require_positive
-from sim.pad_kernel import GL_NODES, GL_WEIGHTS, taxel_integrals_into
+from sim.pad_kernel import GL_NODES, GL_WEIGHTS, patch_into
 
 __all__ = [
     "MIN_PATCH_RADIUS_PITCHES",
@@ -161,16 +161,10 @@ def patch_pressures_into(
     ``(u_m, v_m)`` [m] carrying ``force_n`` [N] into ``out`` and return the on-pad fraction.
     No input checks: the hot path of :class:`sim.sensors.PadSensors`, whose inputs come
     from pybullet; :func:`synthesise_patch` is the checked entry point."""
-    a = patch_radius_m
-    total = taxel_integrals_into(
-        out, geometry.u_edges_m, geometry.v_edges_m, geometry.pitch_m, u_m, v_m, a, GL_NODES, GL_WEIGHTS
+    return patch_into(
+        out, geometry.u_edges_m, geometry.v_edges_m, geometry.pitch_m, geometry.taxel_area_m2,
+        u_m, v_m, force_n, patch_radius_m, GL_NODES, GL_WEIGHTS,
     )
-    fraction = min(total / (2.0 * math.pi * a**3 / 3.0), 1.0)
-    if total > 0.0 and force_n > 0.0:
-        out *= force_n / (total * geometry.taxel_area_m2)
-    else:
-        out.fill(0.0)
-    return fraction
 
 
 def synthesise_patch(

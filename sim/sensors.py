@@ -17,7 +17,8 @@ import pybullet as pb
 
 from sdh_control.measurement import Measurement
 from sdh_control.model import PAD_FRAMES
-from sdh_control.tactile import DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, read_pad
+from sdh_control.tactile import DEFAULT_CONTACT_THRESHOLD_N, DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, read_pad
+from sim.pad_kernel import GL_NODES, GL_WEIGHTS, pad_frame_into
 from sim.pad_synthesis import MIN_PATCH_RADIUS_PITCHES, SensorNoise, patch_pressures_into, patch_radius_unchecked
 from sim.world import World
 
@@ -169,14 +170,27 @@ class PadSensors:
                 continue
             geom = PAD_GEOMETRY[pad]
             p = self._pressure[pad]
+            floor, pitch = self._min_patch[pad], geom.pitch_m
+            patches = np.array([
+                (c.u_m, c.v_m, c.normal_force_n,
+                 patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor))
+                for c in mine
+            ]).reshape(-1, 4)
+            if self.noise is None:
+                # synthesis and reading in one compiled call (read_pad's arithmetic)
+                force, cop_u, cop_v = pad_frame_into(
+                    p, self._scratch[pad], geom.u_edges_m, geom.v_edges_m, pitch, geom.taxel_area_m2,
+                    geom.taxel_u_m, geom.taxel_v_m, patches, GL_NODES, GL_WEIGHTS,
+                )
+                if not math.isfinite(force):
+                    raise ValueError(f"pad {pad}: non-finite synthesised pressures")
+                readings.append(PadReading(force, (cop_u, cop_v), force > DEFAULT_CONTACT_THRESHOLD_N))
+                continue
             p.fill(0.0)
-            for c in mine:
-                radius = c.radius_m if c.radius_m > 0 else geom.pitch_m
-                a = patch_radius_unchecked(max(c.penetration_m, 1e-9), radius, self._min_patch[pad])
-                patch_pressures_into(self._scratch[pad], geom, c.u_m, c.v_m, c.normal_force_n, a)
+            for u, v, f, a in patches:
+                patch_pressures_into(self._scratch[pad], geom, u, v, f, a)
                 p += self._scratch[pad]
-            if self.noise is not None:
-                self.noise.apply(p, self.rng)  # in place
+            self.noise.apply(p, self.rng)  # in place
             readings.append(read_pad(geom, p))
         return tuple(readings)
 
