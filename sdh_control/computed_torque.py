@@ -161,11 +161,6 @@ def grip_internal_force(kin: GraspKinematics, fn_n: float) -> np.ndarray:
     return grip_internal(kin.points, kin.rotations, float(fn_n))
 
 
-def _phalanx_motion(model: HandModel, kin: GraspKinematics) -> np.ndarray:
-    """(2, 5, 3) motion of each contact's phalanx frame (``HandModel.parent_frame_motion``)."""
-    return model.parent_frame_motions((kin.contacts[0].pad, kin.contacts[1].pad))
-
-
 class ComputedTorque:
     """The low-level controller: object-pose computed torque plus the gripping force.
 
@@ -248,7 +243,7 @@ class ComputedTorque:
         err, acc_cmd, qdd_f = pose_control_accelerations(
             x, x_dot, np.asarray(x_d, dtype=float), np.asarray(x_dot_d, dtype=float),
             np.asarray(x_ddot_d, dtype=float), kp, kd, kin.points, kin.rotations, kin.object_position,
-            _phalanx_motion(model, kin), float(x_dot[2]), kin.J, kin.J_carriage, a_c,
+            model.parent_frame_motions((kin.contacts[0].pad, kin.contacts[1].pad)), float(x_dot[2]), kin.J, kin.J_carriage, a_c,
         )
         qdd = np.zeros(model.nv)
         qdd[model.carriage_idx] = a_c

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sdh_control.grasp_kinematics import GraspKinematics, contact_inputs
+from sdh_control.grasp_kinematics import GraspKinematics
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel, PadPoint
 from sdh_control.planar_kernels import estimate_terms, sphere_centre
@@ -81,7 +81,7 @@ class ObjectEstimator:
         model.update(meas.q, meas.v)
         pair = (contacts[0], contacts[1])
         points, rotations, J, Jc, centre, radius, G, Gp, pose, twist, gqm = estimate_terms(
-            *contact_inputs(model, pair), model.finger_column_table, model.carriage_idx, meas.v
+            *model.contact_frame_data(pair), model.finger_column_table, model.carriage_idx, meas.v
         )
         kin = GraspKinematics(pair, centre, points, rotations, G, J, Jc)._seed(Gp, gqm)
         return ObjectEstimate(True, pose, twist, radius, contacts, kin)

@@ -22,7 +22,7 @@ from sdh_control.grasp import GraspQuality, grasp_quality, isotropy_3
 from sdh_control.model import HandModel, PadPoint
 from sdh_control.planar_kernels import contact_kinematics, grasp_pinv, planar_grasp_matrix_fast
 
-__all__ = ["GraspKinematics", "grasp_kinematics", "contact_inputs", "perp"]
+__all__ = ["GraspKinematics", "grasp_kinematics", "perp"]
 
 
 def perp(r: np.ndarray) -> np.ndarray:
@@ -99,16 +99,6 @@ class GraspKinematics:
         return float(np.linalg.norm(self.points[1] - self.points[0]))
 
 
-def contact_inputs(
-    model: HandModel, contacts: tuple[PadPoint, PadPoint]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Pinocchio's view of two pad points for the kernels of :mod:`sdh_control.planar_kernels`
-    (after ``model.update``): pad frame rotations (2, 3, 3) and positions (2, 3) [m], the
-    points in their pad frames (2, 3) [m], the parent phalanx frames' world-aligned Jacobians
-    (2, 6, nv) and positions (2, 3) [m]."""
-    return model.contact_frame_data(contacts)
-
-
 def grasp_kinematics(
     model: HandModel,
     contacts: tuple[PadPoint, PadPoint],
@@ -125,7 +115,7 @@ def grasp_kinematics(
     """
     if contacts[0].finger != 1 or contacts[1].finger != 2:
         raise ValueError("contacts must be (a finger-1 pad point, a finger-2 pad point)")
-    inputs = contact_inputs(model, contacts)
+    inputs = model.contact_frame_data(contacts)
     points, rotations, J, Jc = contact_kinematics(*inputs, model.finger_column_table, model.carriage_idx)
     if object_position is None:
         object_position = 0.5 * (points[0] + points[1])

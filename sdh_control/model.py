@@ -279,31 +279,24 @@ class HandModel:
         """World position [m], linear and angular velocity [m/s, rad/s] and the zero-joint-
         acceleration (linear, angular) acceleration of the frame of the pad's phalanx, world
         aligned, spatial convention (after :meth:`update` with ``v``); see :meth:`point_drift`."""
-        fid = self._pad_parent_frame[pad]
-        vel = pin.getFrameVelocity(self.model, self.data, fid, _LWA)
-        acc = pin.getFrameAcceleration(self.model, self.data, fid, _LWA)
-        return self.data.oMf[fid].translation.copy(), vel.linear, vel.angular, acc.linear, acc.angular
+        return tuple(self.parent_frame_motions((pad,))[0])
 
     def contact_frame_data(self, points: tuple[PadPoint, PadPoint]) -> tuple[np.ndarray, ...]:
         """For two pad points, in one pass (after :meth:`update`): the pad frames' world
         rotations (2, 3, 3) and positions (2, 3) [m], the points in their pad frames (2, 3)
         [m], and the phalanx frames' world-aligned Jacobians (2, 6, nv) and positions (2, 3)
         [m] (as :meth:`placement`, :attr:`PadPoint.local` and :meth:`parent_frame_jacobian`)."""
-        model, data = self.model, self.data
-        oMf = data.oMf
         pad_rot = np.empty((2, 3, 3))
         pad_pos = np.empty((2, 3))
         local = np.empty((2, 3))
         parent_jac = np.empty((2, 6, self.nv))
         parent_pos = np.empty((2, 3))
         for i, p in enumerate(points):
-            placement = oMf[self._frame_ids[p.pad]]
+            placement = self.placement(p.pad)
             pad_rot[i] = placement.rotation
             pad_pos[i] = placement.translation
             local[i] = p.local
-            fid = self._pad_parent_frame[p.pad]
-            parent_jac[i] = pin.getFrameJacobian(model, data, fid, _LWA)
-            parent_pos[i] = oMf[fid].translation
+            parent_jac[i], parent_pos[i] = self.parent_frame_jacobian(p.pad)
         return pad_rot, pad_pos, local, parent_jac, parent_pos
 
     def parent_frame_motions(self, pads: Sequence[str]) -> np.ndarray:

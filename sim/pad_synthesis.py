@@ -52,7 +52,6 @@ __all__ = [
     "PatchSynthesis",
     "contact_patch_radius",
     "patch_radius_unchecked",
-    "patch_pressures_into",
     "synthesise_patch",
     "synthesise_pressures",
 ]
@@ -154,19 +153,6 @@ def patch_radius_unchecked(penetration_m: float, radius_m: float, min_radius_m: 
     return max(math.sqrt(max(d * (2.0 * radius_m - d), 0.0)), min_radius_m)
 
 
-def patch_pressures_into(
-    out: NDArray[np.float64], geometry: PadGeometry, u_m: float, v_m: float, force_n: float, patch_radius_m: float
-) -> float:
-    """Write the taxel pressures [Pa] of a patch of radius ``patch_radius_m`` [m] at
-    ``(u_m, v_m)`` [m] carrying ``force_n`` [N] into ``out`` and return the on-pad fraction.
-    No input checks: the hot path of :class:`sim.sensors.PadSensors`, whose inputs come
-    from pybullet; :func:`synthesise_patch` is the checked entry point."""
-    return patch_into(
-        out, geometry.u_edges_m, geometry.v_edges_m, geometry.pitch_m, geometry.taxel_area_m2,
-        u_m, v_m, force_n, patch_radius_m, GL_NODES, GL_WEIGHTS,
-    )
-
-
 def synthesise_patch(
     geometry: PadGeometry,
     u_m: float,
@@ -223,7 +209,10 @@ def synthesise_patch(
         raise ValueError(
             f"out must be a float64 array of shape {(geometry.rows, geometry.cols)}"
         )
-    fraction = patch_pressures_into(out, geometry, u, v, f, a)
+    fraction = patch_into(
+        out, geometry.u_edges_m, geometry.v_edges_m, geometry.pitch_m, geometry.taxel_area_m2,
+        u, v, f, a, GL_NODES, GL_WEIGHTS,
+    )
     if noise is not None and not noise.is_ideal:
         noise.apply(out, rng)
     return PatchSynthesis(out, a, fraction)
@@ -236,22 +225,9 @@ def synthesise_pressures(
     force_n: float,
     penetration_m: float,
     radius_m: float,
-    *,
-    min_patch_radius_m: float | None = None,
-    out: NDArray[np.float64] | None = None,
-    noise: SensorNoise | None = None,
-    rng: np.random.Generator | None = None,
+    **options,
 ) -> NDArray[np.float64]:
-    """(rows, cols) taxel pressures [Pa] of one contact; see ``synthesise_patch``."""
-    return synthesise_patch(
-        geometry,
-        u_m,
-        v_m,
-        force_n,
-        penetration_m,
-        radius_m,
-        min_patch_radius_m=min_patch_radius_m,
-        out=out,
-        noise=noise,
-        rng=rng,
-    ).pressures_pa
+    """(rows, cols) taxel pressures [Pa] of one contact: ``synthesise_patch(...)`` with the
+    same arguments and keyword options (``min_patch_radius_m``, ``out``, ``noise``, ``rng``),
+    its ``pressures_pa`` alone."""
+    return synthesise_patch(geometry, u_m, v_m, force_n, penetration_m, radius_m, **options).pressures_pa

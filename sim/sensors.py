@@ -19,7 +19,7 @@ from sdh_control.measurement import Measurement
 from sdh_control.model import PAD_FRAMES
 from sdh_control.tactile import DEFAULT_CONTACT_THRESHOLD_N, DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, read_pad
 from sim.pad_kernel import GL_NODES, GL_WEIGHTS, pad_frame_into
-from sim.pad_synthesis import MIN_PATCH_RADIUS_PITCHES, SensorNoise, patch_pressures_into, patch_radius_unchecked
+from sim.pad_synthesis import MIN_PATCH_RADIUS_PITCHES, SensorNoise, patch_radius_unchecked
 from sim.world import World
 
 __all__ = ["TrueContact", "PadSensors", "PAD_GEOMETRY"]
@@ -176,22 +176,18 @@ class PadSensors:
                  patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor))
                 for c in mine
             ]).reshape(-1, 4)
-            if self.noise is None:
-                # synthesis and reading in one compiled call (read_pad's arithmetic)
-                force, cop_u, cop_v = pad_frame_into(
-                    p, self._scratch[pad], geom.u_edges_m, geom.v_edges_m, pitch, geom.taxel_area_m2,
-                    geom.taxel_u_m, geom.taxel_v_m, patches, GL_NODES, GL_WEIGHTS,
-                )
-                if not math.isfinite(force):
-                    raise ValueError(f"pad {pad}: non-finite synthesised pressures")
+            # synthesis and reading in one compiled call (read_pad's arithmetic)
+            force, cop_u, cop_v = pad_frame_into(
+                p, self._scratch[pad], geom.u_edges_m, geom.v_edges_m, pitch, geom.taxel_area_m2,
+                geom.taxel_u_m, geom.taxel_v_m, patches, GL_NODES, GL_WEIGHTS,
+            )
+            if self.noise is not None:
+                self.noise.apply(p, self.rng)  # in place, then read the noisy frame
+                readings.append(read_pad(geom, p))
+            elif not math.isfinite(force):
+                raise ValueError(f"pad {pad}: non-finite synthesised pressures")
+            else:
                 readings.append(PadReading(force, (cop_u, cop_v), force > DEFAULT_CONTACT_THRESHOLD_N))
-                continue
-            p.fill(0.0)
-            for u, v, f, a in patches:
-                patch_pressures_into(self._scratch[pad], geom, u, v, f, a)
-                p += self._scratch[pad]
-            self.noise.apply(p, self.rng)  # in place
-            readings.append(read_pad(geom, p))
         return tuple(readings)
 
     def measure(self) -> tuple[Measurement, list[TrueContact]]:

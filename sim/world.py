@@ -177,6 +177,13 @@ class PlanarBody:
     masses_kg: tuple[float, ...]
     planar_joints: tuple[int, int, int] = (0, 1, 2)
     extra_joints: tuple[int, ...] = ()
+    #: ``origin`` as floats and the (x, z) slider joints, for the per-step reads
+    origin_xyz: tuple[float, float, float] = field(init=False, repr=False, compare=False)
+    slider_joints: tuple[int, int] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "origin_xyz", tuple(float(c) for c in self.origin))
+        object.__setattr__(self, "slider_joints", tuple(self.planar_joints[:2]))
 
     @property
     def main_link(self) -> int:
@@ -237,8 +244,6 @@ class World:
         #: steps taken since the world was built (``reset_clock`` does not reset it)
         self.physics_steps = 0
         self._planar_cache: dict[int, tuple[int, tuple[float, float, float, float]]] = {}
-        self._slider_joints: dict[int, list[int]] = {}  # per item body: its x and z sliders
-        self._origins: dict[int, tuple[float, float, float]] = {}  # per item body: chain origin [m]
         self.boxes = (
             BoxGeometry(centre_x_m=0.0),
             BoxGeometry(centre_x_m=self.config.box_spacing_m),
@@ -501,12 +506,11 @@ class World:
         returns the link frames at the start of the last step, one step old)."""
         gls, cid = pb.getLinkStates, self.cid
         out: list = []
-        singles = [it for it in items if len(it.shape_links) == 1]
-        rows = iter(self._planar_rows(singles)) if singles else iter(())
+        rows = iter(self._planar_rows([it for it in items if len(it.shape_links) == 1]))
         for it in items:
             if len(it.shape_links) == 1:
                 x, z, _vx, _vz = next(rows)
-                ox, oy, oz = self._origins[it.body_id]
+                ox, oy, oz = it.origin_xyz
                 out.append((ox + x, oy, oz + z))
             else:
                 out.extend(
@@ -525,11 +529,7 @@ class World:
             if hit is not None and hit[0] == version:
                 rows.append(hit[1])
                 continue
-            joints = self._slider_joints.get(body)
-            if joints is None:
-                joints = self._slider_joints[body] = list(it.planar_joints[:2])
-                self._origins[body] = tuple(float(c) for c in it.origin)
-            sx, sz = gjs(body, joints, physicsClientId=cid)
+            sx, sz = gjs(body, it.slider_joints, physicsClientId=cid)
             row = (sx[0], sz[0], sx[1], sz[1])
             cache[body] = (version, row)
             rows.append(row)
@@ -552,7 +552,7 @@ class World:
         :meth:`apply_planar_force` item by item."""
         sjm, cid, mode = pb.setJointMotorControlArray, self.cid, pb.TORQUE_CONTROL
         for it, f in zip(items, forces_n.tolist()):
-            sjm(it.body_id, it.planar_joints[:2], mode, forces=f, physicsClientId=cid)
+            sjm(it.body_id, it.slider_joints, mode, forces=f, physicsClientId=cid)
 
     def reset_body(self, item: PlanarBody, x: float = 0.0, z: float = 0.0) -> None:
         """Put a planar body at ``origin + (x, 0, z)`` at rest."""
@@ -566,7 +566,7 @@ class World:
         """A force (fx, fz) [N] on the item's planar chain for the next step (its prismatic
         joints): used for net links and external test loads."""
         pb.setJointMotorControlArray(
-            item.body_id, [item.planar_joints[0], item.planar_joints[1]], pb.TORQUE_CONTROL,
+            item.body_id, item.slider_joints, pb.TORQUE_CONTROL,
             forces=[float(fx), float(fz)], physicsClientId=self.cid,
         )
 
