@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 from sdh_control.trajectory import PickAndPlacePath, Shake
+from sdh_control.validation import require_nonnegative, require_positive
 
 __all__ = ["ESCParams", "ExtremumSeeking", "plan_excitation"]
 
@@ -33,10 +34,8 @@ class ESCParams:
     fn_init_n: float = 2.45
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.gamma_n_per_m) and self.gamma_n_per_m >= 0):
-            raise ValueError(f"gamma_n_per_m must be finite and non-negative, got {self.gamma_n_per_m!r}")
-        if not (math.isfinite(self.fn_init_n) and self.fn_init_n > 0):
-            raise ValueError(f"fn_init_n must be positive and finite, got {self.fn_init_n!r}")
+        require_nonnegative(self.gamma_n_per_m, "gamma_n_per_m")
+        require_positive(self.fn_init_n, "fn_init_n")
 
 
 class ExtremumSeeking:

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from sdh_control.model import PAD_FRAMES
 from sdh_control.tactile import PadReading
+from sdh_control.validation import require_finite
 
 __all__ = ["Measurement"]
 
@@ -32,8 +32,7 @@ class Measurement:
     pads: tuple[PadReading, ...]
 
     def __post_init__(self) -> None:
-        if not math.isfinite(self.time_s):
-            raise ValueError(f"time_s must be finite, got {self.time_s!r}")
+        require_finite(self.time_s, "time_s")
         for name in ("q", "v"):
             arr = np.asarray(getattr(self, name), dtype=float)
             if arr.shape != (6,) or not np.isfinite(arr).all():

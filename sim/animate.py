@@ -27,6 +27,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, FancyArrowPatch, Polygon
 
 from sdh_control.model import HandModel
+from sdh_control.validation import require_positive
 from sim.world import BoxGeometry, WorldConfig
 
 __all__ = [
@@ -58,8 +59,9 @@ _LINKS = (
     ("f2_proximal_link", PROXIMAL_LENGTH_M),
     ("f2_distal_link", DISTAL_LENGTH_M),
 )
-_FINGER_COLOURS = ("tab:blue", "tab:red")
-_BOX_COLOUR = (0.3, 0.5, 0.8)
+#: drawing colours shared with sim.plots: finger 1, finger 2; the boxes
+FINGER_COLOURS = ("tab:blue", "tab:red")
+BOX_COLOUR = (0.3, 0.5, 0.8)
 _VIEW_HALF_M = 0.25  # follow view: 0.5 m window
 
 
@@ -183,8 +185,7 @@ def frame_indices(t: np.ndarray, fps: float, speed: float = 1.0, max_frames: int
 
 def _check_args(path: Path, fps: float, speed: float, max_frames: int | None) -> str:
     for name, value in (("fps", fps), ("speed", speed)):
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        require_positive(value, name)
     if max_frames is not None and not (isinstance(max_frames, int) and max_frames >= 1):
         raise ValueError(f"max_frames must be a positive integer or None, got {max_frames!r}")
     suffix = path.suffix.lower()
@@ -202,7 +203,7 @@ class _SceneView:
         self.ax = ax
         for box in boxes:
             for poly in box_outlines(box):
-                ax.add_patch(Polygon(poly, closed=True, fc=_BOX_COLOUR, ec="none", alpha=0.8, zorder=1))
+                ax.add_patch(Polygon(poly, closed=True, fc=BOX_COLOUR, ec="none", alpha=0.8, zorder=1))
         ax.axhline(0.0, color="0.6", lw=0.6, zorder=0)
         big = radii >= 0.5 * float(np.max(radii)) if len(radii) else np.array([], bool)
         self.spheres = []
@@ -220,12 +221,12 @@ class _SceneView:
             self.knuckles.append(k)
         self.phalanges = []
         for i in range(4):
-            p = Polygon(np.zeros((4, 2)), closed=True, fc="0.7", ec=_FINGER_COLOURS[i // 2], lw=1.2, zorder=5)
+            p = Polygon(np.zeros((4, 2)), closed=True, fc="0.7", ec=FINGER_COLOURS[i // 2], lw=1.2, zorder=5)
             ax.add_patch(p)
             self.phalanges.append(p)
         (self.joints,) = ax.plot([], [], "o", ms=3, color="0.1", zorder=6)
         self.arrows = []
-        for colour in _FINGER_COLOURS:
+        for colour in FINGER_COLOURS:
             a = FancyArrowPatch((0, 0), (0, 0), arrowstyle="-|>", mutation_scale=10, lw=1.8,
                                 color=colour, zorder=7)
             a.set_visible(False)

@@ -31,6 +31,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Sequence
 
+from sim.cli import one_line
+
 __all__ = ["main", "run", "measure_loop", "measure_io_floor", "measure_rtf", "measure_sweep"]
 
 
@@ -147,7 +149,7 @@ def measure_rtf(products: Sequence[str], rates_hz: Sequence[int], repeats: int =
                     vals.append(r.sim_time_s / r.wall_time_s)
                 out[key] = statistics.median(vals)
             except ValueError as exc:
-                out[key] = {"error": str(exc).splitlines()[0]}
+                out[key] = {"error": one_line(exc)}
     return out
 
 

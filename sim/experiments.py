@@ -38,11 +38,10 @@ from matplotlib.figure import Figure
 
 from sdh_control.grasp_controller import ControllerConfig
 from sim.cli import InputError, OneLineParser
-from sdh_control.tactile import SlipFilter, SlipFilterParams
-from sim.metrics import item_bounds, run_metrics
+from sim.metrics import grasped_mask, item_bounds, run_metrics
 from sim.pick import THESIS_SETTINGS
 from sim.products import get_product
-from sim.scenario import PHASES, RunResult, ScenarioConfig, run_scenario
+from sim.scenario import RunResult, ScenarioConfig, run_scenario
 
 __all__ = ["EXPERIMENTS", "main", "run_experiment"]
 
@@ -114,14 +113,16 @@ def _series_figure(results: dict[str, RunResult], title: str, path: Path, *, sli
     return _save(fig, path)
 
 
-def _row(name: str, r: RunResult) -> dict[str, Any]:
+_ROW_METRICS = (
+    "held", "lost_at_s", "fn_ref_final_n", "fn_ref_peak_n", "fn_max_n", "excess_ratio", "gqm_mean",
+    "gqm_min", "slip_peak_m_s", "wall_time_s",
+)
+
+
+def _row(name: str, r: RunResult, extra: tuple[str, ...] = ()) -> dict[str, Any]:
+    """A table row: the run's name and its main metrics (plus the ``extra`` metric names)."""
     m = run_metrics(r)
-    return {
-        "run": name, "held": m["held"], "lost_at_s": m["lost_at_s"], "fn_ref_final_n": m["fn_ref_final_n"],
-        "fn_ref_peak_n": m["fn_ref_peak_n"], "fn_max_n": m["fn_max_n"], "excess_ratio": m["excess_ratio"],
-        "gqm_mean": m["gqm_mean"], "gqm_min": m["gqm_min"], "slip_peak_m_s": m["slip_peak_m_s"],
-        "wall_time_s": m["wall_time_s"],
-    }
+    return {"run": name, **{k: m[k] for k in _ROW_METRICS + extra}}
 
 
 def _markdown(rows: list[dict[str, Any]]) -> str:
@@ -145,7 +146,7 @@ def _markdown(rows: list[dict[str, Any]]) -> str:
 
 # ---------------------------------------------------------------- sweep experiments
 def _sweep(name: str, out: Path, workers: int, progress) -> list[dict[str, Any]]:
-    from sim.sweep import load_results, load_sweep, run_sweep
+    from sim.sweep import load_sweep, run_sweep, sweep_results
 
     sweep = load_sweep(name)
     results_path = out / "results.jsonl"
@@ -155,8 +156,7 @@ def _sweep(name: str, out: Path, workers: int, progress) -> list[dict[str, Any]]
             progress(f"{name}: {done}/{total} runs, {elapsed:.0f} s")
 
     run_sweep(sweep, results_path, workers=workers, progress=prog)
-    keys = {r.key for r in sweep.runs}
-    return [r for r in load_results(results_path) if r["key"] in keys]
+    return sweep_results(sweep, results_path)
 
 
 def _heatmaps(rows: list[dict[str, Any]], path: Path, title: str) -> dict[str, Any]:
@@ -242,7 +242,7 @@ def e3(out: Path, workers: int, progress) -> dict[str, Any]:
     cfg = _config("nominal_ball", thesis=True, constant_force_n=2.45)
     r = run_scenario(cfg)
     s = r.series
-    grasp = np.isin(s["phase"], [PHASES.index(p) for p in ("squeeze", "load", "excite", "transport", "hold")])
+    grasp = grasped_mask(s)
     t = s["t"][grasp]
     raw = s["slip_raw_1"][grasp]
     dt = cfg.dt_s
@@ -254,7 +254,6 @@ def e3(out: Path, workers: int, progress) -> dict[str, Any]:
     psd = (np.abs(spec) ** 2) * 2 * dt / np.sum(w**2)
     cum = np.cumsum(psd)
     share_250 = float(cum[freqs <= 250.0][-1] / cum[-1]) if cum[-1] > 0 else math.nan
-    filt = SlipFilter(SlipFilterParams(250.0, 1.0 / dt))
     fig = Figure(figsize=(11, 9))
     ax = fig.subplots(3, 1)
     ax[0].plot(t, raw, lw=0.6, label="raw slip, finger 1")
@@ -277,7 +276,6 @@ def e3(out: Path, workers: int, progress) -> dict[str, Any]:
                  f"{100 * share_250:.1f} % of the slip power below 250 Hz")
     fig.tight_layout()
     _save(fig, out / "e3_slip_psd.png")
-    del filt
     rows = [_row("constant 2.45 N", r)]
     (out / "table.md").write_text(_markdown(rows))
     return {"held": r.held, "lost_at_s": r.lost_at_s, "power_share_below_250hz": share_250, "rows": rows,
@@ -353,12 +351,9 @@ def inventory(out: Path, workers: int, progress) -> dict[str, Any]:
     results = _run_many(configs, workers)
     rows = []
     for name, r in results.items():
-        row = _row(name, r)
+        row = _row(name, r, extra=("fn_min_kinetic_n",))
         pid, settings = name.split(" | ")
-        row = {"product": pid, "settings": settings, **{k: v for k, v in row.items() if k != "run"}}
-        m = run_metrics(r)
-        row["fn_min_kinetic_n"] = m["fn_min_kinetic_n"]
-        rows.append(row)
+        rows.append({"product": pid, "settings": settings, **{k: v for k, v in row.items() if k != "run"}})
     (out / "table.md").write_text(_markdown(rows))
     return {"rows": rows}
 

@@ -20,10 +20,15 @@ import numpy as np
 from sdh_control.grasp import ForceBounds, force_bounds
 from sim.scenario import PHASES, RunResult
 
-__all__ = ["run_metrics", "item_bounds", "GRASPED_PHASES"]
+__all__ = ["run_metrics", "item_bounds", "grasped_mask", "json_ready", "GRASPED_PHASES"]
 
 #: phases in which the item is held by the computed-torque controller
 GRASPED_PHASES = ("squeeze", "load", "excite", "transport", "hold")
+
+
+def grasped_mask(series: dict[str, np.ndarray]) -> np.ndarray:
+    """Rows of a run's time series recorded while the item is grasped (``GRASPED_PHASES``)."""
+    return np.isin(series["phase"], [PHASES.index(p) for p in GRASPED_PHASES])
 
 
 def item_bounds(result: RunResult) -> ForceBounds:
@@ -32,29 +37,26 @@ def item_bounds(result: RunResult) -> ForceBounds:
     return force_bounds(result.config.product.evaluation_mass_kg, fr.mu_static, fr.mu_kinetic)
 
 
-def _finite_max(x: np.ndarray) -> float:
+def _finite_stat(x: np.ndarray, stat) -> float:
+    """``stat`` (np.max, np.min, np.mean) of the finite samples of ``x``; NaN when none."""
     x = x[np.isfinite(x)]
-    return float(x.max()) if x.size else math.nan
+    return float(stat(x)) if x.size else math.nan
 
 
-def _finite_min(x: np.ndarray) -> float:
-    x = x[np.isfinite(x)]
-    return float(x.min()) if x.size else math.nan
-
-
-def _finite_mean(x: np.ndarray) -> float:
-    x = x[np.isfinite(x)]
-    return float(x.mean()) if x.size else math.nan
-
-
-def _clean(value: Any) -> Any:
-    """NaN and inf become None so the JSON is standard."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
+def json_ready(value: Any) -> Any:
+    """A JSON-ready copy of nested dicts, lists and scalars: numpy scalars become Python ones,
+    NaN and inf become None (standard JSON), keys become strings."""
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {str(k): json_ready(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
+        return [json_ready(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
     return value
 
 
@@ -64,21 +66,21 @@ def run_metrics(result: RunResult) -> dict[str, Any]:
     cfg = result.config
     ctl = cfg.controller
     phase = s["phase"]
-    grasped = np.isin(phase, [PHASES.index(p) for p in GRASPED_PHASES])
+    grasped = grasped_mask(s)
     # the reference the controller chose: after the squeeze ramp, which starts from whatever
     # force the closing fingers happened to touch with
     chosen = np.isin(phase, [PHASES.index(p) for p in GRASPED_PHASES if p != "squeeze"])
     fn_ref = s["fn_ref"][chosen if chosen.any() else grasped]
     fn_meas = s["fn_meas"][grasped]
     gqm = s["gqm"][grasped]
-    gqm_peak = _finite_max(gqm)
+    gqm_peak = _finite_stat(gqm, np.max)
     if math.isfinite(gqm_peak) and gqm_peak > 0:
         finite = gqm[np.isfinite(gqm)]
         t_above = float(100.0 * np.mean(finite / gqm_peak * 100.0 > 95.0))
     else:
         t_above = math.nan
     bounds = item_bounds(result)
-    fn_ref_peak = _finite_max(fn_ref)
+    fn_ref_peak = _finite_stat(fn_ref, np.max)
     finite_ref = fn_ref[np.isfinite(fn_ref)]
     slip_f = np.concatenate([np.abs(s["slip_f_1"][grasped]), np.abs(s["slip_f_2"][grasped])])
     slip_r = np.concatenate([np.abs(s["slip_raw_1"][grasped]), np.abs(s["slip_raw_2"][grasped])])
@@ -98,19 +100,19 @@ def run_metrics(result: RunResult) -> dict[str, Any]:
         "fn_ref_initial_n": float(ctl.constant_force_n if ctl.constant_force_n is not None else ctl.fn_init_n),
         "fn_ref_final_n": float(finite_ref[-1]) if finite_ref.size else None,
         "fn_ref_peak_n": fn_ref_peak,
-        "fn_measured_peak_n": _finite_max(fn_meas),
-        "fn_measured_mean_n": _finite_mean(fn_meas),
+        "fn_measured_peak_n": _finite_stat(fn_meas, np.max),
+        "fn_measured_mean_n": _finite_stat(fn_meas, np.mean),
         "fn_min_static_n": bounds.fn_min_static_n,
         "fn_min_kinetic_n": bounds.fn_min_kinetic_n,
         "fn_max_n": bounds.fn_max_n,
         "excess_ratio": fn_ref_peak / bounds.fn_min_kinetic_n if math.isfinite(fn_ref_peak) else None,
-        "gqm_mean": _finite_mean(gqm),
-        "gqm_min": _finite_min(gqm),
+        "gqm_mean": _finite_stat(gqm, np.mean),
+        "gqm_min": _finite_stat(gqm, np.min),
         "gqm_peak": gqm_peak,
         "t_percent_gqm_above_95": t_above,
-        "slip_peak_m_s": _finite_max(slip_f),
-        "slip_raw_peak_m_s": _finite_max(slip_r),
-        "penetration_peak_m": _finite_max(s["pen_max"]),
+        "slip_peak_m_s": _finite_stat(slip_f, np.max),
+        "slip_raw_peak_m_s": _finite_stat(slip_r, np.max),
+        "penetration_peak_m": _finite_stat(s["pen_max"], np.max),
         "mass_estimate_final_kg": float(s["mass_est"][grasped][-1]) if grasped.any() else None,
         "reanchors": int(result.reanchors),
         "phases": dict(result.phases),
@@ -125,4 +127,4 @@ def run_metrics(result: RunResult) -> dict[str, Any]:
             "ground_truth_estimate": cfg.ground_truth_estimate,
         },
     }
-    return _clean(out)
+    return json_ready(out)

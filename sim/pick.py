@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from sdh_control.grasp_controller import ControllerConfig
-from sim.cli import InputError, OneLineParser
+from sim.cli import InputError, OneLineParser, one_line
 from sim.metrics import item_bounds, run_metrics
 from sim.products import Product, get_product, load_inventory, load_product_file
 from sim.scenario import RunResult, ScenarioConfig, run_scenario
@@ -140,10 +140,8 @@ def _check_finite(args: argparse.Namespace) -> None:
             raise InputError(f"--{name.replace('_', '-')} must be a finite number, got {v}")
     if args.fps <= 0:
         raise InputError(f"--fps must be positive, got {args.fps}")
-    for name in ("plot",):
-        path = getattr(args, name)
-        if path is not None and path.suffix.lower() != ".png":
-            raise InputError(f"--plot must end in .png, got {path}")
+    if args.plot is not None and args.plot.suffix.lower() != ".png":
+        raise InputError(f"--plot must end in .png, got {args.plot}")
     if args.animate is not None and args.animate.suffix.lower() not in (".gif", ".mp4"):
         raise InputError(f"--animate must end in .gif or .mp4, got {args.animate}")
 
@@ -172,7 +170,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.quiet:
             print("", file=sys.stderr)
     except (InputError, ValueError, FileNotFoundError, OSError) as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        msg = one_line(exc)
         print(f"error: {msg}", file=sys.stderr)
         return 2
     metrics = run_metrics(result)

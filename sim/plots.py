@@ -24,7 +24,7 @@ from matplotlib.transforms import blended_transform_factory
 
 from sdh_control.grasp import ForceBounds
 from sdh_control.model import HandModel
-from sim.animate import box_outlines, default_boxes, gripper_outlines, phase_spans
+from sim.animate import BOX_COLOUR, FINGER_COLOURS, box_outlines, default_boxes, gripper_outlines, phase_spans
 
 __all__ = ["plot_run", "PHASE_COLOURS", "outcome_text"]
 
@@ -37,8 +37,6 @@ PHASE_COLOURS = {
     "transport": "#d8efef",
     "hold": "#ecebd5",
 }
-_FINGER_COLOURS = ("tab:blue", "tab:red")
-_BOX_COLOUR = (0.3, 0.5, 0.8)
 
 
 def outcome_text(result) -> str:
@@ -105,7 +103,7 @@ def _time_panels(axes, result, bounds: ForceBounds | None) -> None:
         top = max(top, bounds.fn_max_n)
     ax_f.set_ylim(min(0.0, float(np.min(f_all))), 1.12 * top if top > 0 else 1.0)
     # (3) slip
-    for f, colour in zip((1, 2), _FINGER_COLOURS):
+    for f, colour in zip((1, 2), FINGER_COLOURS):
         ax_s.plot(t, s[f"slip_raw_{f}"], color=colour, lw=0.6, alpha=0.35, label=f"finger {f} raw")
         ax_s.plot(t, s[f"slip_f_{f}"], color=colour, lw=1.2, label=f"finger {f} filtered")
     ax_s.axhline(0.0, color="0.5", lw=0.5)
@@ -146,7 +144,7 @@ def _scene_panel(ax, result, spans) -> None:
     boxes = default_boxes()
     for box in boxes:
         for poly in box_outlines(box):
-            ax.add_patch(Polygon(poly, closed=True, fc=_BOX_COLOUR, ec="none", alpha=0.8, zorder=1))
+            ax.add_patch(Polygon(poly, closed=True, fc=BOX_COLOUR, ec="none", alpha=0.8, zorder=1))
     ax.axhline(0.0, color="0.6", lw=0.6, zorder=0)
     t = np.asarray(s["t"], dtype=float)
     radii = np.asarray(s["radii_m"], dtype=float)

@@ -64,15 +64,16 @@ import numpy as np
 
 from sdh_control.grasp import gqm_percent, gqm_percent_comb, time_above
 from sdh_control.grasp_controller import ControllerConfig
-from sim.metrics import GRASPED_PHASES, run_metrics
+from sim.cli import one_line
+from sim.metrics import grasped_mask, json_ready, run_metrics
 from sim.pick import THESIS_SETTINGS
 from sim.products import Product, get_product, load_inventory, load_product_file
-from sim.scenario import PHASES, ScenarioConfig, run_scenario
+from sim.scenario import ScenarioConfig, run_scenario
 
 __all__ = [
     "SweepRun", "Sweep", "SweepSummary", "SweepInterrupted", "PARAMETERS",
     "load_sweep", "sweep_from_mapping", "shipped_sweeps", "build_config", "run_key",
-    "run_sweep", "load_results", "gqm_table",
+    "run_sweep", "load_results", "sweep_results", "gqm_table",
 ]
 
 _SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(ScenarioConfig) if f.name not in ("product", "controller")}
@@ -262,8 +263,9 @@ def load_sweep(path_or_name: str | Path) -> Sweep:
     simulation. Raises ValueError with one line naming the file and the problem.
     """
     path = Path(path_or_name)
-    if not path.exists() and path.suffix == "" and str(path_or_name) in shipped_sweeps():
-        path = shipped_sweeps()[str(path_or_name)]
+    shipped = shipped_sweeps()
+    if not path.exists() and path.suffix == "" and str(path_or_name) in shipped:
+        path = shipped[str(path_or_name)]
     try:
         with path.open("rb") as fh:
             data = tomllib.load(fh)
@@ -369,7 +371,7 @@ def sweep_from_mapping(
             config = build_config(params, base_dir=base_dir, _files=files)
         except ValueError as err:
             label = ", ".join(f"{k}={v!r}" for k, v in varied.items())
-            msg = str(err).splitlines()[0] if str(err) else type(err).__name__
+            msg = one_line(err)
             raise fail(f"run {number} ({label}): {msg}") from None
         key = run_key(config)
         if key in keys:
@@ -382,32 +384,17 @@ def sweep_from_mapping(
 # ---------------------------------------------------------------- one run (in a worker)
 
 
-def _json_ready(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _json_ready(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_ready(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        value = float(value)
-        return value if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
 def _execute(config: ScenarioConfig, samples: int) -> dict[str, Any]:
     """Run one configuration; never raises (an exception becomes ``status = "failed"``)."""
     try:
         result = run_scenario(config)
         metrics = run_metrics(result)
         s = result.series
-        idx = np.flatnonzero(np.isin(s["phase"], [PHASES.index(p) for p in GRASPED_PHASES]))
+        idx = np.flatnonzero(grasped_mask(s))
         grasped_s = float(idx.size * config.dt_s * config.record_every)
         if idx.size > samples:
             idx = idx[np.round(np.linspace(0, idx.size - 1, samples)).astype(int)]
-        return _json_ready({
+        return json_ready({
             "status": "diverged" if result.diverged else "ok",
             "reason": result.diverged_reason if result.diverged else None,
             "metrics": metrics,
@@ -473,6 +460,13 @@ def load_results(path: str | Path) -> list[dict[str, Any]]:
     records, _ = _scan(Path(path))
     last = {rec["key"]: i for i, rec in enumerate(records)}
     return [rec for i, rec in enumerate(records) if last[rec["key"]] == i]
+
+
+def sweep_results(sweep: Sweep, path: str | Path) -> list[dict[str, Any]]:
+    """:func:`load_results` of ``path`` restricted to the runs of ``sweep`` (a results file may
+    also hold runs of other grids)."""
+    keys = {r.key for r in sweep.runs}
+    return [r for r in load_results(path) if r["key"] in keys]
 
 
 class _Appender:
@@ -580,16 +574,17 @@ def run_sweep(
         if progress is not None:
             progress(counts["done"], len(pending), time.perf_counter() - t0, rec)
 
+    n_workers = workers or os.cpu_count() or 1
     try:
         if not pending:
             pass
         elif dask is not None:
             _run_dask(dask, sweep, pending, record)
-        elif (workers or os.cpu_count() or 1) <= 1:
+        elif n_workers <= 1:
             for run in pending:
                 record(run, _execute(run.config, sweep.samples))
         else:
-            _run_pool(workers or os.cpu_count() or 1, start_method, sweep, pending, record)
+            _run_pool(n_workers, start_method, sweep, pending, record)
     except KeyboardInterrupt:
         raise SweepInterrupted(summary()) from None
     finally:

@@ -13,8 +13,8 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence, TextIO
 
-from sim.cli import InputError, OneLineParser
-from sim.sweep import SweepInterrupted, gqm_table, load_results, load_sweep, run_sweep, shipped_sweeps
+from sim.cli import InputError, OneLineParser, one_line
+from sim.sweep import SweepInterrupted, gqm_table, load_sweep, run_sweep, shipped_sweeps, sweep_results
 
 __all__ = ["main", "build_parser", "ProgressBar"]
 
@@ -101,7 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             except ImportError:
                 raise InputError("--dask needs the 'distributed' package (pip install distributed)") from None
     except (ValueError, OSError) as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        msg = one_line(exc)
         print(f"error: {msg}", file=sys.stderr)
         return 2
     bar = None if args.quiet else ProgressBar()
@@ -119,7 +119,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         if bar is not None:
             bar.end()
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        msg = one_line(exc)
         print(f"error: {msg}", file=sys.stderr)
         return 2
     finally:
@@ -129,8 +129,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.quiet:
         print(summary.line(), file=sys.stderr)
     if args.table is not None:
-        keys = {r.key for r in sweep.runs}
-        rows = gqm_table([r for r in load_results(out) if r["key"] in keys])
+        rows = gqm_table(sweep_results(sweep, out))
         varied = sorted({k for r in sweep.runs for k, v in r.params.items()
                          if any(o.params.get(k) != v for o in sweep.runs)})
         print(_table_text(rows, args.table, varied))
