@@ -145,9 +145,10 @@ class CTResult:
 def object_dynamics(obj: ObjectModel, acceleration: np.ndarray, gravity_z: float) -> np.ndarray:
     """Planar object wrench ``M_o a + C_o x_dot + N_o`` (``C_o = 0`` for world-aligned planar
     coordinates about the centre of mass; ``N_o = (0, m g, 0)``) [N, N, N m]."""
-    w = obj.mass_matrix @ np.asarray(acceleration, dtype=float)
-    w[1] -= obj.mass_kg * gravity_z
-    return w
+    a = np.asarray(acceleration, dtype=float)
+    m = obj.mass_kg
+    # M_o is diagonal: the products written out (a control-tick path; no 3 x 3 matrix)
+    return np.array([m * a[0], m * a[1] - m * gravity_z, obj.inertia_kg_m2 * a[2]])
 
 
 def grip_internal_force(kin: GraspKinematics, fn_n: float) -> np.ndarray:
@@ -270,7 +271,7 @@ class ComputedTorque:
             contact_forces=f_object,
             acceleration_cmd=acc_cmd,
             error=err,
-            saturated=not np.array_equal(tau_sat, tau),
+            saturated=tau_sat.tolist() != tau.tolist(),
             kinematics=kin,
         )
 

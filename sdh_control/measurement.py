@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +36,9 @@ class Measurement:
         require_finite(self.time_s, "time_s")
         for name in ("q", "v"):
             arr = np.asarray(getattr(self, name), dtype=float)
-            if arr.shape != (6,) or not np.isfinite(arr).all():
+            # a measurement is built every control tick: plain-float checks (a numpy
+            # reduction costs more than six math.isfinite calls)
+            if arr.shape != (6,) or not all(map(math.isfinite, arr.tolist())):
                 raise ValueError(f"{name} must be 6 finite numbers, got {arr!r}")
             object.__setattr__(self, name, arr)
         if len(self.pads) != len(PAD_FRAMES):

@@ -17,6 +17,7 @@ The dynamics methods take ``q`` (and ``v``) explicitly.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -87,8 +88,13 @@ class PadPoint:
         if self.pad not in PAD_FRAMES:
             raise ValueError(f"pad must be one of {', '.join(PAD_FRAMES)}, got {self.pad!r}")
         for name in ("u_m", "v_m"):
-            if not np.isfinite(getattr(self, name)):
-                raise ValueError(f"{name} must be finite, got {getattr(self, name)!r}")
+            value = getattr(self, name)
+            try:  # math, not numpy: two pad points are built every control tick
+                finite = not isinstance(value, (bool, str, bytes)) and math.isfinite(value)
+            except TypeError:
+                finite = False
+            if not finite:
+                raise ValueError(f"{name} must be finite, got {value!r}")
 
     @property
     def finger(self) -> int:
@@ -189,6 +195,10 @@ class HandModel:
         self._pad_parent_frame = {
             pad: self.frame_id(pad.replace("_pad", "_link")) for pad in PAD_FRAMES
         }
+        # references into ``data.oMf`` (Pinocchio returns the stored SE3, updated in place
+        # by every forward-kinematics pass): one indexing less per read in the control tick
+        self._pad_oMf = {pad: self.data.oMf[self.frame_id(pad)] for pad in PAD_FRAMES}
+        self._parent_oMf = {pad: self.data.oMf[fid] for pad, fid in self._pad_parent_frame.items()}
         self.gravity_world = np.array(self.model.gravity.linear)
         fi = self.finger_idx
         self.limits = JointLimits(
@@ -273,7 +283,7 @@ class HandModel:
         """6 x nv world-aligned Jacobian (linear rows first) of the frame of the pad's phalanx,
         and that frame's world position [m] (after :meth:`update`)."""
         fid = self._pad_parent_frame[pad]
-        return pin.getFrameJacobian(self.model, self.data, fid, _LWA), self.data.oMf[fid].translation.copy()
+        return pin.getFrameJacobian(self.model, self.data, fid, _LWA), self._parent_oMf[pad].translation.copy()
 
     def parent_frame_motion(self, pad: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """World position [m], linear and angular velocity [m/s, rad/s] and the zero-joint-
@@ -291,12 +301,15 @@ class HandModel:
         local = np.empty((2, 3))
         parent_jac = np.empty((2, 6, self.nv))
         parent_pos = np.empty((2, 3))
+        model, data = self.model, self.data
         for i, p in enumerate(points):
-            placement = self.placement(p.pad)
+            pad = p.pad
+            placement = self._pad_oMf[pad]
             pad_rot[i] = placement.rotation
             pad_pos[i] = placement.translation
-            local[i] = p.local
-            parent_jac[i], parent_pos[i] = self.parent_frame_jacobian(p.pad)
+            local[i] = (0.0, p.u_m, p.v_m)
+            parent_jac[i] = pin.getFrameJacobian(model, data, self._pad_parent_frame[pad], _LWA)
+            parent_pos[i] = self._parent_oMf[pad].translation
         return pad_rot, pad_pos, local, parent_jac, parent_pos
 
     def parent_frame_motions(self, pads: Sequence[str]) -> np.ndarray:
@@ -307,7 +320,7 @@ class HandModel:
         out = np.empty((len(pads), 5, 3))
         for i, pad in enumerate(pads):
             fid = self._pad_parent_frame[pad]
-            out[i, 0] = data.oMf[fid].translation
+            out[i, 0] = self._parent_oMf[pad].translation
             out[i, 1:3] = pin.getFrameVelocity(model, data, fid, _LWA).vector.reshape(2, 3)
             out[i, 3:5] = pin.getFrameAcceleration(model, data, fid, _LWA).vector.reshape(2, 3)
         return out

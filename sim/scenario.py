@@ -184,8 +184,7 @@ class _Recorder:
             self.buf = np.concatenate([self.buf, np.full_like(self.buf, np.nan)])
             self.spheres = np.concatenate([self.spheres, np.full_like(self.spheres, np.nan)])
         self.buf[i] = row
-        self.spheres[i, :, 0] = spheres[:, 0]
-        self.spheres[i, :, 1] = spheres[:, 2]
+        self.spheres[i] = spheres[:, ::2]  # (x, z) of each sphere
         self.n += 1
 
     def result(self) -> dict[str, np.ndarray]:
@@ -356,9 +355,10 @@ def _run(
         stages["actuate"] += c4 - c3
         # --- monitoring
         spheres = item.positions(world)  # every sphere; row 0 is the gripped one
-        centre = spheres[0]
+        centre = spheres[0].tolist()
         pen = max((c.penetration_m for c in contacts), default=0.0)
-        if not math.isfinite(float(centre.sum()) + float(tau.sum()) + float(q.sum())):
+        ql, tl = q.tolist(), tau.tolist()  # plain floats: cheaper to check and to record
+        if not math.isfinite(sum(centre) + sum(tl) + sum(ql)):
             diverged_reason = f"non-finite state at t = {t:.4f} s"
             break
         if pen > 0.5 * radius:
@@ -374,7 +374,7 @@ def _run(
             if gone:
                 lost_at, lost_reason = min(gone), "a finger lost contact with the item"
                 break
-            if centre[2] < q[1] - tip_drop:
+            if centre[2] < ql[1] - tip_drop:
                 lost_at, lost_reason = t, "item dropped below the fingertips"
                 break
         c5 = clock()
@@ -382,12 +382,11 @@ def _run(
         if step % config.record_every == 0:
             cf = _finger_contact_summary(contacts)
             est = out.estimate
-            ql, tl = q.tolist(), tau.tolist()
             rec.add(spheres, (
                 t, PHASES.index(row_phase), out.fn_ref_n, meas.grip_force_n,
                 sum(c.normal_force_n for c in contacts), out.gqm,
                 out.slip_raw[0], out.slip_raw[1], out.slip_filtered[0], out.slip_filtered[1],
-                ql[0], ql[1], float(centre[0]), float(centre[2]),
+                ql[0], ql[1], centre[0], centre[2],
                 float(est.pose[0]) if est is not None else math.nan, float(est.pose[1]) if est is not None else math.nan,
                 pen, tl[0], tl[1], tl[2], tl[3], float(sum(friction.kinetic.values())),
                 ql[2], ql[3], ql[4], ql[5], out.mass_kg,

@@ -43,7 +43,9 @@ class TrueContact:
     u_m, v_m: pad coordinates of the contact point [m] (NaN when not on a pad face).
     normal_force_n: normal force [N]; penetration_m: penetration depth [m].
     body_id, link: the item part touched; radius_m: its sphere radius [m].
-    point: world contact point on the gripper [m] (3,); normal: from item to gripper (3,).
+    point: world contact point on the gripper [m]; normal: unit normal from item to gripper;
+    friction_n: friction force on the gripper [N] (world x, y, z each, plain floats: they are
+    read component by component every step).
     """
 
     phalanx: str
@@ -55,9 +57,9 @@ class TrueContact:
     body_id: int
     link: int
     radius_m: float
-    point: np.ndarray
-    normal: np.ndarray
-    friction_n: np.ndarray
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    friction_n: tuple[float, float, float]
 
 
 class PadSensors:
@@ -81,6 +83,7 @@ class PadSensors:
         self._pressure = {pad: np.zeros(PAD_GEOMETRY[pad].shape) for pad in PAD_FRAMES}
         self._scratch = {pad: np.zeros(PAD_GEOMETRY[pad].shape) for pad in PAD_FRAMES}
         self._pad_links = [self._pad_link[pad] for pad in PAD_FRAMES]
+        self._pad_index = {pad: i for i, pad in enumerate(PAD_FRAMES)}
         self._empty = read_pad(DISTAL_PAD, np.zeros(DISTAL_PAD.shape))
         self._min_patch = {pad: MIN_PATCH_RADIUS_PITCHES * PAD_GEOMETRY[pad].pitch_m for pad in PAD_FRAMES}
         self._pad_phalanx = {pad: phalanx for phalanx, pad in self._phalanx_pad.items()}
@@ -153,42 +156,50 @@ class PadSensors:
                     body_id=c[2],
                     link=c[4],
                     radius_m=float(self.radius_of(c[2], c[4])),
-                    point=np.array(p),
-                    normal=np.array(n),
-                    friction_n=np.array([f1 * d1[i] + f2 * d2[i] for i in range(3)]),
+                    point=p,
+                    normal=n,
+                    friction_n=(f1 * d1[0] + f2 * d2[0], f1 * d1[1] + f2 * d2[1], f1 * d1[2] + f2 * d2[2]),
                 )
             )
         return out
 
     def pad_readings(self, contacts: list[TrueContact]) -> tuple[PadReading, ...]:
         """Synthesised taxel pressures of each pad, reduced to readings (PAD_FRAMES order)."""
-        readings = []
-        for pad in PAD_FRAMES:
-            mine = [c for c in contacts if c.pad == pad]
-            if not mine and self.noise is None:
-                readings.append(self._empty)  # nothing touches this pad: a zero frame
-                continue
-            geom = PAD_GEOMETRY[pad]
+        by_pad: dict[str, list[TrueContact]] = {}
+        for c in contacts:
+            if c.pad is not None:
+                by_pad.setdefault(c.pad, []).append(c)
+        if self.noise is None:  # an untouched pad reads a zero frame: only touched ones are synthesised
+            readings = [self._empty] * len(PAD_FRAMES)
+            for pad, mine in by_pad.items():
+                force, cop_u, cop_v = self._synthesise(pad, mine)
+                if not math.isfinite(force):
+                    raise ValueError(f"pad {pad}: non-finite synthesised pressures")
+                readings[self._pad_index[pad]] = PadReading(force, (cop_u, cop_v), force > DEFAULT_CONTACT_THRESHOLD_N)
+            return tuple(readings)
+        out = []
+        for pad in PAD_FRAMES:  # noise lands on every pad, touched or not
+            self._synthesise(pad, by_pad.get(pad, []))
             p = self._pressure[pad]
-            floor, pitch = self._min_patch[pad], geom.pitch_m
-            patches = np.array([
-                (c.u_m, c.v_m, c.normal_force_n,
-                 patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor))
-                for c in mine
-            ]).reshape(-1, 4)
-            # synthesis and reading in one compiled call (read_pad's arithmetic)
-            force, cop_u, cop_v = pad_frame_into(
-                p, self._scratch[pad], geom.u_edges_m, geom.v_edges_m, pitch, geom.taxel_area_m2,
-                geom.taxel_u_m, geom.taxel_v_m, patches, GL_NODES, GL_WEIGHTS,
-            )
-            if self.noise is not None:
-                self.noise.apply(p, self.rng)  # in place, then read the noisy frame
-                readings.append(read_pad(geom, p))
-            elif not math.isfinite(force):
-                raise ValueError(f"pad {pad}: non-finite synthesised pressures")
-            else:
-                readings.append(PadReading(force, (cop_u, cop_v), force > DEFAULT_CONTACT_THRESHOLD_N))
-        return tuple(readings)
+            self.noise.apply(p, self.rng)  # in place, then read the noisy frame
+            out.append(read_pad(PAD_GEOMETRY[pad], p))
+        return tuple(out)
+
+    def _synthesise(self, pad: str, mine: list[TrueContact]) -> tuple[float, float, float]:
+        """Fill the pad's pressure frame from its contacts; returns the noiseless reading's
+        force [N] and COP (u, v) [m] (one compiled call: the synthesis and read_pad's
+        arithmetic)."""
+        geom = PAD_GEOMETRY[pad]
+        floor, pitch = self._min_patch[pad], geom.pitch_m
+        patches = np.array([
+            (c.u_m, c.v_m, c.normal_force_n,
+             patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor))
+            for c in mine
+        ]).reshape(-1, 4)
+        return pad_frame_into(
+            self._pressure[pad], self._scratch[pad], geom.u_edges_m, geom.v_edges_m, pitch, geom.taxel_area_m2,
+            geom.taxel_u_m, geom.taxel_v_m, patches, GL_NODES, GL_WEIGHTS,
+        )
 
     def measure(self) -> tuple[Measurement, list[TrueContact]]:
         """One sample of every sensor, and the ground-truth contacts behind it."""

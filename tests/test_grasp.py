@@ -463,13 +463,48 @@ def test_force_bounds_dataclass_validation():
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.floats(-1.0, 1.0), min_size=12, max_size=12), st.floats(1e-3, 1e3))
 def test_isotropy_fast_path_equals_svd(values, scale) -> None:
-    """The closed-form Q2 of the control loop equals the SVD-based one (1e-7 absolute)."""
+    """The closed-form Q2 of the control loop equals the SVD-based one within the closed
+    form's error (see the structured test below): 1e-6 on Q2, 1e-7 on Q2^2."""
     from sdh_control.grasp import isotropy_3
 
     H = np.array(values).reshape(3, 4) * scale
     if np.linalg.norm(H) < 1e-9:
         return
-    assert isotropy_3(H) == pytest.approx(grasp_quality(H).q2, abs=1e-7)
+    fast, svd = isotropy_3(H), grasp_quality(H).q2
+    assert fast == pytest.approx(svd, abs=1e-6)
+    assert abs(fast * fast - svd * svd) <= 1e-7
+
+
+def test_isotropy_fast_path_error_at_rank_deficiency_and_repeated_values() -> None:
+    """The closed form's error bound, on the matrices where it is largest. Q2^2 is the
+    eigenvalue ratio of H H^T: an absolute eigenvalue error d gives Q2 = sqrt(d / lambda_max)
+    where the true Q2 is 0 (about 3e-7 for d of order 100 eps lambda_max), and Smith's acos
+    step loses half the digits where two eigenvalues coincide (d of order sqrt(eps)
+    lambda_max, here up to 1e-8 on Q2^2). Both bounds hold with a margin of 3 or more over
+    2000 seeded matrices of each kind, at scales 1e-3 to 1e3."""
+    from sdh_control.grasp import isotropy_3
+
+    rng = np.random.default_rng(7)
+    worst_q, worst_q2 = 0.0, 0.0
+    for trial in range(8000):
+        u, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        w, _ = np.linalg.qr(rng.normal(size=(4, 4)))
+        s = np.sort(rng.uniform(0.0, 1.0, 3))[::-1]
+        kind = trial % 4
+        if kind in (1, 2):
+            s[2] = 0.0  # rank 2 (e.g. both contacts on proximal pads)
+        if kind == 2:
+            s[1] = s[0]  # and the two others equal
+        if kind == 3:
+            s[2] = s[1]  # two equal smallest
+        sig = np.zeros((3, 4))
+        sig[0, 0], sig[1, 1], sig[2, 2] = s
+        H = u @ sig @ w.T * 10.0 ** rng.uniform(-3.0, 3.0)
+        fast, svd = isotropy_3(H), grasp_quality(H).q2
+        worst_q = max(worst_q, abs(fast - svd))
+        worst_q2 = max(worst_q2, abs(fast * fast - svd * svd))
+    assert worst_q <= 1e-6
+    assert worst_q2 <= 1e-7
 
 
 def test_isotropy_fast_path_reference_pose() -> None:
