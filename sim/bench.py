@@ -14,6 +14,13 @@ Measured, in one process on one core unless stated, with several repetitions and
   and item link states, contact points, the two motor commands, sphere positions) on a gripped
   nominal ball, without any computation, and ``floor_ratio`` = (I/O + bare step) / bare step:
   the overhead ratio no Python loop over pybullet's API can beat;
+- ``model_floor_us``: the Pinocchio calls (through ``HandModel``) one computed-torque tick
+  needs in the same state: forward kinematics with velocities and Jacobians, the two contact
+  frames' placements and Jacobians, their velocities and drifts, and the RNEA; and
+  ``stack_floor_ratio`` = (I/O + model calls + step) / step in that state, and
+  ``overhead_floor_ratio`` = (bare step + I/O + model calls) / bare step, in the terms of
+  ``overhead_ratio``: the ratio a loop on pybullet's and Pinocchio's Python APIs cannot beat
+  before any pad, estimator or controller arithmetic;
 - ``sweep_runs_per_min``: a small sweep of nominal-ball picks with 1 and 2 worker processes;
 - ``peak_rss_mb``: the peak resident memory of this process and of its workers.
 """
@@ -63,13 +70,15 @@ def measure_loop(repeats: int = 3) -> dict[str, Any]:
 
 def measure_io_floor(repeats: int = 3, steps: int = 2000) -> dict[str, float]:
     """Cost of the per-step pybullet I/O of the closed loop, with no computation, on a gripped
-    nominal ball (the fingers held closed on it by pybullet's own position motors), and of the
-    bare step in the same state (medians of ``repeats`` blocks of ``steps``)."""
+    nominal ball (the fingers held closed on it by pybullet's own position motors), of the
+    Pinocchio calls a computed-torque tick makes in that state, and of the bare step in the
+    same state (medians of ``repeats`` blocks of ``steps``)."""
     import math
 
+    import numpy as np
     import pybullet as pb
 
-    from sdh_control.model import HandModel
+    from sdh_control.model import HandModel, PadPoint
     from sim.builders import build_product, rest_centre_height
     from sim.products import get_product
     from sim.scenario import _grasp_pose
@@ -117,8 +126,20 @@ def measure_io_floor(repeats: int = 3, steps: int = 2000) -> dict[str, float]:
         def step() -> None:
             pb.stepSimulation(physicsClientId=cid)
 
+        hand = HandModel()
+        q, v = world.gripper_joint_states()
+        points = (PadPoint("f1_distal_pad", 0.01), PadPoint("f2_distal_pad", 0.01))
+        frames = tuple(p.pad for p in points)
+        qdd = np.zeros(hand.nv)
+
+        def model_calls() -> None:
+            hand.update(q, v)  # forward kinematics with v and zero acceleration, Jacobians
+            hand.contact_frame_data(points)  # pad placements, phalanx Jacobians
+            hand.parent_frame_motions(frames)  # phalanx velocities and drifts
+            hand.rnea(q, v, qdd)
+
         out: dict[str, float] = {}
-        for name, fn in (("io", io), ("step", step)):
+        for name, fn in (("io", io), ("model", model_calls), ("step", step)):
             blocks = []
             for _ in range(repeats):
                 t0 = time.perf_counter()
@@ -133,6 +154,8 @@ def measure_io_floor(repeats: int = 3, steps: int = 2000) -> dict[str, float]:
         "io_floor_step_us": out["step"],
         "floor_ratio": (out["io"] + out["step"]) / out["step"],
         "io_floor_contacts": float(n_contacts),
+        "model_floor_us": out["model"],
+        "stack_floor_ratio": (out["io"] + out["model"] + out["step"]) / out["step"],
     }
 
 
@@ -186,6 +209,8 @@ def run(*, repeats: int = 3, quick: bool = False, progress=None) -> dict[str, An
     res: dict[str, Any] = measure_loop(reps)
     note("pybullet I/O floor")
     res.update(measure_io_floor(reps, steps=500 if quick else 2000))
+    bare = res["bare_step_us"]
+    res["overhead_floor_ratio"] = (bare + res["io_floor_us"] + res["model_floor_us"]) / bare
     note("real-time factors")
     products = ("nominal_ball",) if quick else ("nominal_ball", "pendulum", "net_with_oranges")
     rates = (2000,) if quick else (1000, 2000)
@@ -218,6 +243,8 @@ def _summary(res: dict[str, Any]) -> str:
         "stages           " + ", ".join(f"{k} {v:.1f}" for k, v in res["stages_us"].items()) + " us",
         f"pybullet I/O     {res['io_floor_us']:8.1f} us   per step without computation "
         f"({res['io_floor_contacts']:.0f} contacts), floor ratio {res['floor_ratio']:.2f}",
+        f"Pinocchio calls  {res['model_floor_us']:8.1f} us   per computed-torque tick; with the I/O, "
+        f"floor ratio {res['stack_floor_ratio']:.2f} (against the bare step above: {res['overhead_floor_ratio']:.2f})",
     ]
     for key, val in res["real_time_factor"].items():
         txt = f"{val:.2f}x real time" if isinstance(val, float) else f"not run: {val['error']}"

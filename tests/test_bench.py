@@ -27,12 +27,17 @@ def test_bench_quick_reports_all_figures(capsys) -> None:
     assert res["io_floor_contacts"] >= 2
     assert res["floor_ratio"] == pytest.approx((res["io_floor_us"] + res["io_floor_step_us"]) / res["io_floor_step_us"])
     assert res["floor_ratio"] > 1.0
+    assert res["stack_floor_ratio"] == pytest.approx(
+        (res["io_floor_us"] + res["model_floor_us"] + res["io_floor_step_us"]) / res["io_floor_step_us"])
+    assert res["stack_floor_ratio"] > res["floor_ratio"]
+    assert res["overhead_floor_ratio"] == pytest.approx(
+        (res["bare_step_us"] + res["io_floor_us"] + res["model_floor_us"]) / res["bare_step_us"])
 
 
 def test_io_floor_grips_the_ball_and_measures_positive_costs() -> None:
     res = bench.measure_io_floor(repeats=1, steps=50)
     assert res["io_floor_contacts"] >= 2  # both fingers touch
-    assert res["io_floor_us"] > 0 and res["io_floor_step_us"] > 0
+    assert res["io_floor_us"] > 0 and res["io_floor_step_us"] > 0 and res["model_floor_us"] > 0
 
 
 def test_bench_rejects_bad_repeats(capsys) -> None:
