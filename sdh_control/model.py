@@ -195,10 +195,7 @@ class HandModel:
         self._pad_parent_frame = {
             pad: self.frame_id(pad.replace("_pad", "_link")) for pad in PAD_FRAMES
         }
-        # references into ``data.oMf`` (Pinocchio returns the stored SE3, updated in place
-        # by every forward-kinematics pass): one indexing less per read in the control tick
-        self._pad_oMf = {pad: self.data.oMf[self.frame_id(pad)] for pad in PAD_FRAMES}
-        self._parent_oMf = {pad: self.data.oMf[fid] for pad, fid in self._pad_parent_frame.items()}
+        self._bind_frames()
         self.gravity_world = np.array(self.model.gravity.linear)
         fi = self.finger_idx
         self.limits = JointLimits(
@@ -213,6 +210,23 @@ class HandModel:
         self._q = pin.neutral(self.model)
         self._v = np.zeros(self.nv)
         self.update(self._q, self._v)
+
+    def _bind_frames(self) -> None:
+        """References into ``data.oMf`` for the pad and phalanx frames: Pinocchio returns the
+        stored SE3, updated in place by every forward-kinematics pass, so a read in the
+        control tick saves one indexing. They belong to this ``data``: a copy or an unpickled
+        model binds its own (:meth:`__setstate__`)."""
+        self._pad_oMf = {pad: self.data.oMf[self.frame_id(pad)] for pad in PAD_FRAMES}
+        self._parent_oMf = {pad: self.data.oMf[fid] for pad, fid in self._pad_parent_frame.items()}
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_pad_oMf"], state["_parent_oMf"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_frames()
 
     # ------------------------------------------------------------------ names
     def v_index(self, joint: str) -> int:

@@ -213,3 +213,29 @@ def test_batched_frame_data_equals_the_per_pad_queries(hand: HandModel) -> None:
             np.testing.assert_array_equal(origin[i], o)
             for k, vec in enumerate(hand.parent_frame_motion(p.pad)):
                 np.testing.assert_array_equal(motion[i, k], vec)
+
+
+@pytest.mark.parametrize("duplicate", ["deepcopy", "pickle"])
+def test_copied_model_reads_its_own_kinematics(duplicate: str) -> None:
+    """The cached frame references follow a copied or unpickled model's own data: after an
+    update of the copy only, its frame data equal a fresh model's at that configuration and
+    the original's are unchanged (exact equality: the same Pinocchio calls)."""
+    import copy
+    import pickle
+
+    original = HandModel()
+    q0 = original.configuration((0.0, 0.1), np.array([0.3, -0.3, 0.3, -0.3]))
+    original.update(q0, np.zeros(original.nv))
+    points = (PadPoint("f1_distal_pad", 0.01), PadPoint("f2_proximal_pad", 0.02))
+    before = original.contact_frame_data(points)
+    twin = copy.deepcopy(original) if duplicate == "deepcopy" else pickle.loads(pickle.dumps(original))
+    q1 = original.configuration((0.02, 0.15), np.array([0.4, -0.2, 0.5, -0.1]))
+    v1 = np.linspace(-0.3, 0.3, original.nv)
+    twin.update(q1, v1)
+    fresh = HandModel()
+    fresh.update(q1, v1)
+    for got, want in zip(twin.contact_frame_data(points), fresh.contact_frame_data(points)):
+        np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(twin.parent_frame_motions(("f1_distal_pad",)), fresh.parent_frame_motions(("f1_distal_pad",)))
+    for got, want in zip(original.contact_frame_data(points), before):
+        np.testing.assert_array_equal(got, want)
