@@ -146,8 +146,11 @@ def object_dynamics(obj: ObjectModel, acceleration: np.ndarray, gravity_z: float
     """Planar object wrench ``M_o a + C_o x_dot + N_o`` (``C_o = 0`` for world-aligned planar
     coordinates about the centre of mass; ``N_o = (0, m g, 0)``) [N, N, N m]."""
     a = np.asarray(acceleration, dtype=float)
+    if a.shape != (3,):
+        raise ValueError(f"acceleration must have shape (3,), got {a.shape}")
     m = obj.mass_kg
-    # M_o is diagonal: the products written out (a control-tick path; no 3 x 3 matrix)
+    # M_o is diagonal: the products written out (a control-tick path; no 3 x 3 matrix). A
+    # non-finite component stays in its own row (the product with the matrix spread it).
     return np.array([m * a[0], m * a[1] - m * gravity_z, obj.inertia_kg_m2 * a[2]])
 
 

@@ -328,8 +328,9 @@ def isotropy_3(H: NDArray[np.float64]) -> float:
     """Q2 = sigma_min / sigma_max of a 3 x n matrix, from the eigenvalues of the symmetric
     3 x 3 ``H H^T`` in closed form (Smith's trigonometric method); a fast path for the control
     loop (compiled), equal to :func:`grasp_quality`'s ``q2`` to 1e-6 absolute and its square
-    to 1e-7 (tested; a rank-deficient H, e.g. both contacts on proximal pads, gives up to
-    about 3e-7 instead of 0, and two equal eigenvalues cost half the digits of Q2^2).
+    to 1e-7 (tested). Generic H agree to about 1e-11; a rank-deficient H (e.g. both contacts
+    on proximal pads) gives up to about 6e-8 instead of 0; two equal smallest singular values
+    cost half the digits (up to about 3e-7 on Q2, 8e-9 on Q2^2).
     No input checks."""
     a = np.zeros((3, 3))
     for r in range(3):

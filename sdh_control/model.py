@@ -89,11 +89,9 @@ class PadPoint:
             raise ValueError(f"pad must be one of {', '.join(PAD_FRAMES)}, got {self.pad!r}")
         for name in ("u_m", "v_m"):
             value = getattr(self, name)
-            try:  # math, not numpy: two pad points are built every control tick
-                finite = not isinstance(value, (bool, str, bytes)) and math.isfinite(value)
-            except TypeError:
-                finite = False
-            if not finite:
+            # two pad points are built every control tick: math.isfinite for a float (the
+            # usual case), numpy's check, with its own acceptance, for anything else
+            if not (math.isfinite(value) if type(value) is float else np.isfinite(value)):
                 raise ValueError(f"{name} must be finite, got {value!r}")
 
     @property
@@ -178,7 +176,7 @@ class HandModel:
             raise FileNotFoundError(f"URDF file not found: {path}")
         self.urdf_path = path
         self.model: pin.Model = pin.buildModelFromUrdf(str(path))
-        self.data: pin.Data = self.model.createData()
+        self._data: pin.Data = self.model.createData()
         names = list(self.model.names)[1:]
         expected = list(CARRIAGE_JOINTS + FINGER_JOINTS)
         if names != expected:
@@ -210,6 +208,12 @@ class HandModel:
         self._q = pin.neutral(self.model)
         self._v = np.zeros(self.nv)
         self.update(self._q, self._v)
+
+    @property
+    def data(self) -> pin.Data:
+        """Pinocchio's data of :attr:`model` (read-only: the cached frame references below
+        point into it)."""
+        return self._data
 
     def _bind_frames(self) -> None:
         """References into ``data.oMf`` for the pad and phalanx frames: Pinocchio returns the

@@ -83,7 +83,6 @@ class PadSensors:
         self._pressure = {pad: np.zeros(PAD_GEOMETRY[pad].shape) for pad in PAD_FRAMES}
         self._scratch = {pad: np.zeros(PAD_GEOMETRY[pad].shape) for pad in PAD_FRAMES}
         self._pad_links = [self._pad_link[pad] for pad in PAD_FRAMES]
-        self._pad_index = {pad: i for i, pad in enumerate(PAD_FRAMES)}
         self._empty = read_pad(DISTAL_PAD, np.zeros(DISTAL_PAD.shape))
         self._min_patch = {pad: MIN_PATCH_RADIUS_PITCHES * PAD_GEOMETRY[pad].pitch_m for pad in PAD_FRAMES}
         self._pad_phalanx = {pad: phalanx for phalanx, pad in self._phalanx_pad.items()}
@@ -170,12 +169,16 @@ class PadSensors:
             if c.pad is not None:
                 by_pad.setdefault(c.pad, []).append(c)
         if self.noise is None:  # an untouched pad reads a zero frame: only touched ones are synthesised
-            readings = [self._empty] * len(PAD_FRAMES)
-            for pad, mine in by_pad.items():
+            readings = []
+            for pad in PAD_FRAMES:
+                mine = by_pad.get(pad)
+                if mine is None:
+                    readings.append(self._empty)
+                    continue
                 force, cop_u, cop_v = self._synthesise(pad, mine)
                 if not math.isfinite(force):
                     raise ValueError(f"pad {pad}: non-finite synthesised pressures")
-                readings[self._pad_index[pad]] = PadReading(force, (cop_u, cop_v), force > DEFAULT_CONTACT_THRESHOLD_N)
+                readings.append(PadReading(force, (cop_u, cop_v), force > DEFAULT_CONTACT_THRESHOLD_N))
             return tuple(readings)
         out = []
         for pad in PAD_FRAMES:  # noise lands on every pad, touched or not

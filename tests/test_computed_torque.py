@@ -220,3 +220,19 @@ def test_estimated_mass_equals_a_nominal_model_of_that_mass(hand, ref_q) -> None
     np.testing.assert_allclose(r1.tau_unsaturated_nm, r2.tau_unsaturated_nm, atol=1e-12)
     with pytest.raises(ValueError, match="object_mass_kg"):
         base.compute(ref_q, np.zeros(6), REF_CONTACTS, x, z3, x, z3, acc, 3.0, object_mass_kg=-1.0)
+
+
+def test_object_dynamics_equals_the_mass_matrix_form() -> None:
+    """``M_o a + N_o`` written out equals the product with ``ObjectModel.mass_matrix`` (thesis
+    eq. 3-72, planar rows) to the last bit for finite input, and a wrong shape is refused."""
+    from sdh_control.computed_torque import ObjectModel, object_dynamics
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        obj = ObjectModel(mass_kg=float(rng.uniform(0.01, 2.0)), inertia_kg_m2=float(rng.uniform(1e-5, 1e-2)))
+        a = rng.normal(size=3) * 10.0
+        want = obj.mass_matrix @ a
+        want[1] -= obj.mass_kg * -9.81
+        np.testing.assert_array_equal(object_dynamics(obj, a, -9.81), want)
+    with pytest.raises(ValueError, match="acceleration"):
+        object_dynamics(ObjectModel(), np.zeros(4), -9.81)

@@ -478,10 +478,11 @@ def test_isotropy_fast_path_equals_svd(values, scale) -> None:
 def test_isotropy_fast_path_error_at_rank_deficiency_and_repeated_values() -> None:
     """The closed form's error bound, on the matrices where it is largest. Q2^2 is the
     eigenvalue ratio of H H^T: an absolute eigenvalue error d gives Q2 = sqrt(d / lambda_max)
-    where the true Q2 is 0 (about 3e-7 for d of order 100 eps lambda_max), and Smith's acos
-    step loses half the digits where two eigenvalues coincide (d of order sqrt(eps)
-    lambda_max, here up to 1e-8 on Q2^2). Both bounds hold with a margin of 3 or more over
-    2000 seeded matrices of each kind, at scales 1e-3 to 1e3."""
+    where the true Q2 is 0 (measured up to 6e-8, d of order 20 eps lambda_max), and Smith's
+    acos step loses half the digits where two eigenvalues coincide (d of order sqrt(eps)
+    lambda_max: up to 2.6e-7 on Q2 and 7.5e-9 on Q2^2 with the two smallest equal). Both
+    bounds hold with a margin of 3.8 or more over 2000 seeded matrices of each kind, at
+    scales 1e-3 to 1e3."""
     from sdh_control.grasp import isotropy_3
 
     rng = np.random.default_rng(7)
