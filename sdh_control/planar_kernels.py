@@ -47,25 +47,13 @@ _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 @numba.njit(**_JIT)
 def _mv(A, x):
-    """``A x`` in loops (numba's ``@`` would need scipy's BLAS)."""
+    """``A x`` in loops (numba's ``@`` would need scipy's BLAS); ``_mv(A.T, x)`` is ``A^T x``."""
     out = np.zeros(A.shape[0])
     for r in range(A.shape[0]):
         acc = 0.0
         for c in range(A.shape[1]):
             acc += A[r, c] * x[c]
         out[r] = acc
-    return out
-
-
-@numba.njit(**_JIT)
-def _mtv(A, x):
-    """``A^T x`` in loops."""
-    out = np.zeros(A.shape[1])
-    for c in range(A.shape[1]):
-        acc = 0.0
-        for r in range(A.shape[0]):
-            acc += A[r, c] * x[r]
-        out[c] = acc
     return out
 
 
@@ -314,11 +302,11 @@ def computed_torque_terms(J, G, G_pinv, points, rotations, tau_g, w_o, fn_n, eff
     wrench = _mv(G, f_fingers) + w_o
     f_int = grip_internal(points, rotations, fn_n)
     f_null = f_fingers - _mv(G_pinv, _mv(G, f_fingers))
-    tau_grip = _mtv(J, f_int)
-    tau = _mtv(J, _mv(G_pinv, wrench)) + tau_grip
+    tau_grip = _mv(J.T, f_int)
+    tau = _mv(J.T, _mv(G_pinv, wrench)) + tau_grip
     f_object = _mv(G_pinv, w_o) + f_int
     if compensate:
-        tau = tau + _mtv(J, f_null)
+        tau = tau + _mv(J.T, f_null)
     else:
         f_object = f_object - f_null
     tau_sat = np.empty(4)
@@ -378,7 +366,7 @@ def estimate_terms(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carria
     vc[0] = v[carriage[0]]
     vc[1] = v[carriage[1]]
     v_contacts = _mv(J, vf) + _mv(Jc, vc)
-    twist = _mtv(Gp, v_contacts)
+    twist = _mv(Gp.T, v_contacts)
     H = np.zeros((3, 4))
     for r in range(3):
         for c in range(4):

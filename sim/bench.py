@@ -9,7 +9,7 @@ Measured, in one process on one core unless stated, with several repetitions and
 - ``overhead_ratio`` = loop / bare, and ``stages_us``: the per-stage breakdown;
 - ``real_time_factor``: simulated / wall time of a whole pick, keyed ``product@rate_hz``, for
   the nominal ball, the pendulum and the full net with oranges at 1 kHz and 2 kHz (a run that
-  cannot be built, e.g. the net's explicit links at 1 kHz, is reported with its reason);
+  cannot be built, e.g. a rate the net links' step check refuses, is reported with its reason);
 - ``io_floor_us``: the pybullet I/O alone that one closed-loop step needs (joint states, pad
   and item link states, contact points, the two motor commands, sphere positions) on a gripped
   nominal ball, without any computation, and ``floor_ratio`` = (I/O + bare step) / bare step:

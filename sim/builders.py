@@ -66,17 +66,15 @@ class _NetLinks:
 
     Attributes
     ----------
-    body_index: the linked bodies, as indices into ``Item.bodies`` (n,).
     bodies: those bodies (n,).
     origin_xz: their planar chains' zero (x, z) [m] (n, 2).
-    a, b: each link's ends, as indices into ``body_index`` (m,).
+    a, b: each link's ends, as indices into ``bodies`` (m,).
     rest_m: rest lengths [m] (m,).
     k_n_per_m, d_n_s_per_m: link stiffness [N/m] and damping [N s/m].
     dt_s: the world's time step [s].
     inv_mass_x, inv_mass_z: 1 / planar inertia of each linked body along x and z [1/kg] (n,).
     """
 
-    body_index: np.ndarray
     bodies: tuple[PlanarBody, ...]
     origin_xz: np.ndarray
     a: np.ndarray
@@ -96,8 +94,8 @@ class _NetLinks:
 
     def __post_init__(self) -> None:
         n, m = len(self.bodies), len(self.rest_m)
-        if len(self.body_index) != n or self.origin_xz.shape != (n, 2):
-            raise ValueError("body_index, bodies and origin_xz do not describe the same bodies")
+        if self.origin_xz.shape != (n, 2):
+            raise ValueError("bodies and origin_xz do not describe the same bodies")
         if self.a.shape != (m,) or self.b.shape != (m,) or m < 1:
             raise ValueError("a, b and rest_m do not describe the same links")
         if np.any(self.a < 0) or np.any(self.b < 0) or np.any(self.a >= n) or np.any(self.b >= n) or np.any(self.a == self.b):
@@ -400,7 +398,6 @@ def _build_net(world: World, product: NetProduct, x0: float, z0: float) -> Item:
     where = {int(i): j for j, i in enumerate(linked)}
     inv = np.array([_planar_inverse_masses(world, bodies[i]) for i in linked])
     links = _NetLinks(
-        body_index=linked,
         bodies=tuple(bodies[i] for i in linked),
         origin_xz=np.array([[bodies[i].origin[0], bodies[i].origin[2]] for i in linked]),
         a=np.array([where[int(i)] for i in a]),

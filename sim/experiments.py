@@ -1,7 +1,7 @@
 """``python -m sim.experiments E1 [E2 ...]``: the thesis' chapter-6 experiments, rerunnable.
 
 Each experiment writes its figures (PNG), a ``table.md`` and a ``summary.json`` into
-``out/experiments/<id>/`` (``--out`` to change). Sweeps (E1, E2, E5) go through
+``out/experiments/<id>/`` (``--out`` to change). Sweeps (E1, E2) go through
 :mod:`sim.sweep`, so they run in parallel (``--workers``) and resume when rerun.
 
 =====  =====================================================================================
@@ -301,13 +301,12 @@ def e4(out: Path, workers: int, progress) -> dict[str, Any]:
 
 
 def e5(out: Path, workers: int, progress) -> dict[str, Any]:
-    recs = _sweep("e5_gamma", out, workers, progress)
+    # the gamma grid of the shipped e5_gamma sweep, run here with its full time series
     configs = {f"gamma {g:g} (thesis settings)": _config("nominal_ball", thesis=True, gamma=g) for g in (10, 30, 50, 70, 90)}
     configs["ours (defaults)"] = _config("nominal_ball", thesis=False)
-    summary = _compare(configs, "E5: nominal ball, ESC from 2.45 N: gamma sweep vs f_n,max", out / "e5_gamma.png",
+    return _compare(configs, "E5: nominal ball, ESC from 2.45 N: gamma sweep vs f_n,max", out / "e5_gamma.png",
                        {"gamma_10": "fails", "gamma_30_50": "below f_n,max", "gamma_70": "just above",
                         "gamma_90": "far above"}, workers)
-    summary["sweep_records"] = len(recs)
     return summary
 
 

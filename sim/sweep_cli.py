@@ -99,7 +99,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 import distributed  # noqa: F401
             except ImportError:
-                raise InputError("--dask needs the 'distributed' package (pip install distributed)") from None
+                raise InputError("--dask needs the 'distributed' package (pip install 'sdh-control[dask]')") from None
     except (ValueError, OSError) as exc:
         msg = one_line(exc)
         print(f"error: {msg}", file=sys.stderr)

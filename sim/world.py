@@ -565,10 +565,7 @@ class World:
     def apply_planar_force(self, item: PlanarBody, fx: float, fz: float) -> None:
         """A force (fx, fz) [N] on the item's planar chain for the next step (its prismatic
         joints): used for net links and external test loads."""
-        pb.setJointMotorControlArray(
-            item.body_id, item.slider_joints, pb.TORQUE_CONTROL,
-            forces=[float(fx), float(fz)], physicsClientId=self.cid,
-        )
+        self.apply_planar_forces((item,), np.array([[fx, fz]], dtype=float))
 
     def set_link_friction(self, body: int, link: int, lateral_friction: float) -> None:
         """Change one link's ``lateralFriction`` (effective from the next step)."""

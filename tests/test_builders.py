@@ -139,7 +139,7 @@ def _two_node_item(world: World, k: float, c: float, m_kg: float, s0: float, ver
     bodies = [world.add_planar_spheres(o, (0.01,), (m_kg,), 5000.0, 50.0, 1.0) for o in ends]
     inv = np.array([B._planar_inverse_masses(world, b) for b in bodies])
     links = B._NetLinks(
-        body_index=np.array([0, 1]), bodies=tuple(bodies),
+        bodies=tuple(bodies),
         origin_xz=np.array([[o[0], o[2]] for o in ends]), a=np.array([0]), b=np.array([1]),
         rest_m=np.array([rest]), k_n_per_m=k, d_n_s_per_m=c, dt_s=world.config.dt_s,
         inv_mass_x=inv[:, 0].copy(), inv_mass_z=inv[:, 1].copy(), predict_other_forces=predict,

@@ -20,6 +20,7 @@ import sim.pick as pick
 from sim.animate import frame_indices
 from sim.metrics import run_metrics
 from sim.products import product_ids
+from user_items import ball_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 JSON_KEYS = (
@@ -28,21 +29,8 @@ JSON_KEYS = (
     "fn_min_static_n", "fn_min_kinetic_n", "fn_max_n", "excess_ratio", "gqm_mean", "gqm_min",
     "slip_peak_m_s", "phases", "controller", "diverged",
 )
-BALL = """\
-[products.{pid}]
-kind = "ball"
-name = "{name}"
-description = "a user item"
-mass_kg = {mass}
-radius_m = {radius}
-stiffness_n_per_m = {k}
-damping_n_s_per_m = {d}
-gripper_friction = {{ mu_static = 1.0, mu_kinetic = 0.8 }}
-"""
-
-
 def ball_file(path: Path, pid: str = "my_ball", mass=0.3, radius=0.045, k=6874.0, d=67.8) -> Path:
-    path.write_text(BALL.format(pid=pid, name=pid.replace("_", " "), mass=mass, radius=radius, k=k, d=d))
+    path.write_text(ball_toml(pid, name=pid.replace("_", " "), description="a user item", mass=mass, radius=radius, k=k, d=d))
     return path
 
 

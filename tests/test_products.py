@@ -24,6 +24,7 @@ from sim.products import (
     product_from_mapping,
     product_ids,
 )
+from user_items import ball_toml
 
 G = 9.81
 A_MAX = 3.0  # path acceleration of the trajectory [m/s^2]
@@ -44,21 +45,6 @@ TABLE_5_4_BALLS = {
 }
 THESIS_IDS = list(TABLE_5_4_BALLS) + ["pendulum", "net_with_oranges"]
 
-BALL_TOML = """
-[products.{pid}]
-kind = "ball"
-name = "Test ball"
-description = "a test item"
-mass_kg = {mass}
-radius_m = {radius}
-stiffness_n_per_m = {k}
-damping_n_s_per_m = {d}
-gripper_friction = {{ mu_static = 1.0, mu_kinetic = 0.8 }}
-"""
-
-
-def ball_toml(pid="foo", mass="0.25", radius="0.05", k="6874.0", d="67.8"):
-    return BALL_TOML.format(pid=pid, mass=mass, radius=radius, k=k, d=d)
 
 
 def load_text(tmp_path: Path, text: str, name: str = "items.toml"):

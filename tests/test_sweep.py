@@ -24,6 +24,7 @@ from sim.sweep import (
     shipped_sweeps, sweep_from_mapping,
 )
 from sim.sweep_cli import main as cli_main
+from user_items import ball_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -115,20 +116,8 @@ def test_zip_groups_none_and_duplicates():
     assert len(sweep_from_mapping({"base": {"thesis": True}, "grid": {"gamma": [50, 50.0, 70]}}).runs) == 2
 
 
-BALL = """[products.my_ball]
-kind = "ball"
-name = "My ball"
-description = ""
-mass_kg = {mass}
-radius_m = 0.05
-stiffness_n_per_m = 6874.0
-damping_n_s_per_m = 67.8
-gripper_friction = {{ mu_static = 1.0, mu_kinetic = 0.8 }}
-"""
-
-
 def test_product_file_relative_to_the_sweep_file(tmp_path):
-    (tmp_path / "items.toml").write_text(BALL.format(mass=0.3))
+    (tmp_path / "items.toml").write_text(ball_toml("my_ball", name="My ball", description="", mass=0.3))
     path = tmp_path / "s.toml"
     path.write_text('[base]\nproduct_file = "items.toml"\n[grid]\nkp = [1, 2]\n')
     sw = load_sweep(path)
@@ -136,9 +125,9 @@ def test_product_file_relative_to_the_sweep_file(tmp_path):
     path.write_text('[base]\nproduct_file = "items.toml"\n[grid]\nproduct = ["my_ball", "orange"]\n')
     assert [r.config.product.product_id for r in load_sweep(path).runs] == ["my_ball", "orange"]
     keys = {r.key for r in load_sweep(path).runs}
-    (tmp_path / "items.toml").write_text(BALL.format(mass=0.4))  # an edited product: new keys
+    (tmp_path / "items.toml").write_text(ball_toml("my_ball", name="My ball", description="", mass=0.4))  # an edited product: new keys
     assert {r.key for r in load_sweep(path).runs} & keys == {r.key for r in load_sweep(path).runs if r.params["product"] == "orange"}
-    (tmp_path / "items.toml").write_text(BALL.format(mass=-1))
+    (tmp_path / "items.toml").write_text(ball_toml("my_ball", name="My ball", description="", mass=-1))
     with pytest.raises(ValueError, match=r"^sweep file .*s.toml: run 1 \(product='my_ball'\): .*mass_kg must be positive"):
         load_sweep(path)
 
