@@ -191,10 +191,16 @@ class ComputedTorque:
         self.model = model
         self.compensate_finger_squeeze = bool(compensate_finger_squeeze)
         self.obj = ObjectModel() if obj is None else obj
-        self.gains = CTGains() if gains is None else gains
-        self._kp = self.gains.kp_vec
-        self._kd = self.gains.kd_vec
+        self.set_gains(CTGains() if gains is None else gains)
         self._effort = model.limits.effort_nm.copy()
+
+    def set_gains(self, gains: CTGains) -> None:
+        """Use ``gains`` from the next :meth:`compute` on (gain scheduling, retuning)."""
+        if not isinstance(gains, CTGains):
+            raise ValueError(f"gains must be a CTGains, got {type(gains).__name__}")
+        self.gains = gains
+        self._kp = gains.kp_vec
+        self._kd = gains.kd_vec
 
     def compute(
         self,

@@ -207,9 +207,11 @@ class PadReading:
     in_contact: bool
 
     def __post_init__(self) -> None:
+        # built for every pad every tick: the checks are plain-float ones, no generator
         if not (math.isfinite(self.force_n) and self.force_n >= 0.0):
             raise ValueError(f"force_n must be non-negative and finite, got {self.force_n!r}")
-        if len(self.cop_m) != 2 or not all(math.isfinite(c) for c in self.cop_m):
+        cop = self.cop_m
+        if len(cop) != 2 or not (math.isfinite(cop[0]) and math.isfinite(cop[1])):
             raise ValueError(f"cop_m must be two finite numbers, got {self.cop_m!r}")
         if not isinstance(self.in_contact, (bool, np.bool_)):
             raise ValueError(f"in_contact must be a bool, got {self.in_contact!r}")

@@ -30,6 +30,7 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -45,7 +46,7 @@ from sim.products import Product
 from sim.sensors import PadSensors
 from sim.world import World, WorldConfig
 
-__all__ = ["ScenarioConfig", "RunResult", "run_scenario", "PHASES"]
+__all__ = ["ScenarioConfig", "RunResult", "run_scenario", "same_start", "PHASES"]
 
 PHASES = ("settle", "close", "squeeze", "load", "excite", "transport", "hold")
 
@@ -204,14 +205,30 @@ def _grasp_pose(geom: FingerGeometry, radius: float) -> tuple[float, float]:
     return theta, min(d_contact, pad_end - 0.004)
 
 
+def same_start(a: ScenarioConfig, b: ScenarioConfig) -> bool:
+    """True when two configurations run identically until the grasp starts: they differ at
+    most in the computed-torque gains (``controller.kp``, ``controller.kd``), which act only
+    from then on."""
+    def strip(c: ScenarioConfig) -> ScenarioConfig:
+        return dataclasses.replace(c, controller=dataclasses.replace(c.controller, kp=0.0, kd=0.0))
+
+    return strip(a) == strip(b)
+
+
 def run_scenario(
     config: ScenarioConfig, *, world_config: WorldConfig | None = None, progress=None, time_stages: bool = False,
+    branch: Callable[[float], tuple[ScenarioConfig, float]] | None = None,
 ) -> RunResult:
     """Run one pick and place; never raises for a lost item or a diverging simulation.
 
     ``progress``, if given, is called with the simulated time every 1000 steps.
     ``time_stages`` accumulates the wall time of each stage of the loop (sense, friction,
     control, actuate, physics step, monitor, record) into ``RunResult.stage_times_s``.
+    ``branch``, if given, is called once, when the grasp starts (the fingers have closed on
+    the item; the computed-torque gains have not acted yet), with the wall time spent so
+    far [s]; it returns the configuration to go on with, which may differ from ``config``
+    only in ``controller.kp`` and ``controller.kd`` (see :func:`same_start`), and the wall
+    time to count for the start [s]. :mod:`sim.branching` forks the process there.
     """
     wall0 = time.perf_counter()
     product = config.product
@@ -240,14 +257,14 @@ def run_scenario(
         palm = (float(centre[0]), float(centre[2] + d_contact + geom.b + geom.c * math.cos(theta_c)))
         world.place_carriage(palm)
         world.reset_clock()
-        return _run(config, world, item, model, palm, wall0, progress, time_stages)
+        return _run(config, world, item, model, palm, wall0, progress, time_stages, branch)
     finally:
         world.close()
 
 
 def _run(
     config: ScenarioConfig, world: World, item: Item, model: HandModel, palm_start: tuple[float, float],
-    wall0: float, progress, time_stages: bool,
+    wall0: float, progress, time_stages: bool, branch=None,
 ) -> RunResult:
     dt = config.dt_s
     radius = config.product.grip_radius_m
@@ -327,6 +344,12 @@ def _run(
             out, touching = ctl.close(meas)
             if touching and ctl.start_grasp(meas):
                 phase, t_phase, phases["squeeze"] = "squeeze", t, t
+                if branch is not None:
+                    variant, start_wall = branch(time.perf_counter() - wall0)
+                    if not same_start(variant, config):
+                        raise ValueError("a branch may change only controller.kp and controller.kd")
+                    config, wall0 = variant, time.perf_counter() - start_wall
+                    ctl.set_gains(config.controller.kp, config.controller.kd)
             elif t - t_phase > config.close_timeout_s:
                 lost_at, lost_reason = t, "fingers closed without feeling the item"
                 break

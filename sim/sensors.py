@@ -10,7 +10,7 @@ kept as ground truth (:class:`TrueContact`) for the metrics.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pybullet as pb
@@ -32,9 +32,11 @@ PAD_GEOMETRY: dict[str, PadGeometry] = {
 _MIN_NORMAL_ALIGNMENT = 0.7  # cos 45 deg: a contact whose normal is further off is not on the face
 
 
-@dataclass(frozen=True)
-class TrueContact:
+class TrueContact(NamedTuple):
     """A gripper contact as the simulator knows it (ground truth, for metrics and tests).
+
+    An immutable named tuple (built for every contact every step: a frozen dataclass's
+    field-by-field ``__init__`` costs four times as much).
 
     Attributes
     ----------
@@ -69,7 +71,8 @@ class PadSensors:
     ----------
     world: the physics world.
     radius_of: callable ``(body_id, link) -> radius [m]`` of the touched sphere (0 when the
-        body is not a sphere, e.g. a box wall: then a point-size patch is used).
+        body is not a sphere, e.g. a box wall: then a point-size patch is used). Asked once
+        per (body, link): the radii are fixed for the life of the sensors.
     noise: optional sensor noise; rng: its generator (seeded, for determinism).
     """
 
@@ -88,6 +91,13 @@ class PadSensors:
         self._pad_phalanx = {pad: phalanx for phalanx, pad in self._phalanx_pad.items()}
         #: this step's pybullet link state (with velocities) of each phalanx, by link name
         self.phalanx_states: dict[str, tuple] = {}
+        self._radius: dict[tuple[int, int], float] = {}  # radius_of, asked once per (body, link)
+        # each pad's fixed arguments of the compiled synthesis, bound once
+        self._synth_args = {
+            pad: (self._pressure[pad], self._scratch[pad], g.u_edges_m, g.v_edges_m, g.pitch_m, g.taxel_area_m2,
+                  g.taxel_u_m, g.taxel_v_m)
+            for pad, g in PAD_GEOMETRY.items()
+        }
 
     def _pad_link_states(self) -> tuple:
         """pybullet link states of the four pad frames with velocities (one batched query)."""
@@ -119,6 +129,7 @@ class PadSensors:
         frames: dict[str, tuple] = {}  # pad frame origin and rotation, for the pads touched
         static = world.static_body_ids
         link_to_phalanx = world.link_to_phalanx
+        radii = self._radius
         out: list[TrueContact] = []
         for c in pb.getContactPoints(bodyA=world.gripper.body_id, physicsClientId=cid):
             force = c[9]
@@ -144,22 +155,15 @@ class PadSensors:
             else:
                 u = v = math.nan
             f1, d1, f2, d2 = c[10], c[11], c[12], c[13]
-            out.append(
-                TrueContact(
-                    phalanx=phalanx,
-                    pad=pad if on_face else None,
-                    u_m=u,
-                    v_m=v,
-                    normal_force_n=force,
-                    penetration_m=max(0.0, -c[8]),
-                    body_id=c[2],
-                    link=c[4],
-                    radius_m=float(self.radius_of(c[2], c[4])),
-                    point=p,
-                    normal=n,
-                    friction_n=(f1 * d1[0] + f2 * d2[0], f1 * d1[1] + f2 * d2[1], f1 * d1[2] + f2 * d2[2]),
-                )
-            )
+            body, link = c[2], c[4]
+            radius = radii.get((body, link))
+            if radius is None:
+                radius = radii[(body, link)] = float(self.radius_of(body, link))
+            depth = -c[8]
+            out.append(TrueContact(  # positional, in field order (phalanx, pad, u_m, v_m, ...)
+                phalanx, pad if on_face else None, u, v, force, depth if depth > 0.0 else 0.0, body, link, radius,
+                p, n, (f1 * d1[0] + f2 * d2[0], f1 * d1[1] + f2 * d2[1], f1 * d1[2] + f2 * d2[2]),
+            ))
         return out
 
     def pad_readings(self, contacts: list[TrueContact]) -> tuple[PadReading, ...]:
@@ -192,17 +196,14 @@ class PadSensors:
         """Fill the pad's pressure frame from its contacts; returns the noiseless reading's
         force [N] and COP (u, v) [m] (one compiled call: the synthesis and read_pad's
         arithmetic)."""
-        geom = PAD_GEOMETRY[pad]
-        floor, pitch = self._min_patch[pad], geom.pitch_m
+        args = self._synth_args[pad]
+        floor, pitch = self._min_patch[pad], args[4]
         patches = np.array([
             (c.u_m, c.v_m, c.normal_force_n,
              patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor))
             for c in mine
         ]).reshape(-1, 4)
-        return pad_frame_into(
-            self._pressure[pad], self._scratch[pad], geom.u_edges_m, geom.v_edges_m, pitch, geom.taxel_area_m2,
-            geom.taxel_u_m, geom.taxel_v_m, patches, GL_NODES, GL_WEIGHTS,
-        )
+        return pad_frame_into(*args, patches, GL_NODES, GL_WEIGHTS)
 
     def measure(self) -> tuple[Measurement, list[TrueContact]]:
         """One sample of every sensor, and the ground-truth contacts behind it."""

@@ -68,7 +68,8 @@ from sim.cli import one_line
 from sim.metrics import grasped_mask, json_ready, run_metrics
 from sim.pick import THESIS_SETTINGS
 from sim.products import Product, get_product, load_inventory, load_product_file
-from sim.scenario import ScenarioConfig, run_scenario
+from sim.branching import SharedStarts
+from sim.scenario import RunResult, ScenarioConfig, run_scenario
 
 __all__ = [
     "SweepRun", "Sweep", "SweepSummary", "SweepInterrupted", "PARAMETERS",
@@ -384,24 +385,34 @@ def sweep_from_mapping(
 # ---------------------------------------------------------------- one run (in a worker)
 
 
+def _record_of(result: RunResult, samples: int) -> dict[str, Any]:
+    """A finished run's record fields: status, metrics and about ``samples`` GQM samples."""
+    config = result.config
+    metrics = run_metrics(result)
+    s = result.series
+    idx = np.flatnonzero(grasped_mask(s))
+    grasped_s = float(idx.size * config.dt_s * config.record_every)
+    if idx.size > samples:
+        idx = idx[np.round(np.linspace(0, idx.size - 1, samples)).astype(int)]
+    return json_ready({
+        "status": "diverged" if result.diverged else "ok",
+        "reason": result.diverged_reason if result.diverged else None,
+        "metrics": metrics,
+        "grasped_s": grasped_s,
+        "t_series": s["t"][idx].tolist(),
+        "gqm_series": s["gqm"][idx].tolist(),
+    })
+
+
+#: this process's shared run starts (runs differing only in kp, kd fork from one start)
+_SHARED = SharedStarts(_record_of, runner=lambda config, **kw: run_scenario(config, **kw))
+
+
 def _execute(config: ScenarioConfig, samples: int) -> dict[str, Any]:
-    """Run one configuration; never raises (an exception becomes ``status = "failed"``)."""
+    """Run one configuration; never raises (an exception becomes ``status = "failed"``).
+    Runs that differ only in the gains share their start (:mod:`sim.branching`)."""
     try:
-        result = run_scenario(config)
-        metrics = run_metrics(result)
-        s = result.series
-        idx = np.flatnonzero(grasped_mask(s))
-        grasped_s = float(idx.size * config.dt_s * config.record_every)
-        if idx.size > samples:
-            idx = idx[np.round(np.linspace(0, idx.size - 1, samples)).astype(int)]
-        return json_ready({
-            "status": "diverged" if result.diverged else "ok",
-            "reason": result.diverged_reason if result.diverged else None,
-            "metrics": metrics,
-            "grasped_s": grasped_s,
-            "t_series": s["t"][idx].tolist(),
-            "gqm_series": s["gqm"][idx].tolist(),
-        })
+        return _SHARED.run(config, samples)
     except Exception as exc:  # noqa: BLE001 - a sweep records every failure and goes on
         return _failed(exc)
 
@@ -581,8 +592,13 @@ def run_sweep(
         elif dask is not None:
             _run_dask(dask, sweep, pending, record)
         elif n_workers <= 1:
-            for run in pending:
-                record(run, _execute(run.config, sweep.samples))
+            try:
+                for run in pending:
+                    record(run, _execute(run.config, sweep.samples))
+            except BaseException:
+                _SHARED.close(kill=True)
+                raise
+            _SHARED.close()
         else:
             _run_pool(n_workers, start_method, sweep, pending, record)
     except KeyboardInterrupt:
