@@ -250,10 +250,13 @@ class ComputedTorque:
         else:
             kin = kinematics
         kp, kd = (self._kp, self._kd) if gains is None else (gains.kp_vec, gains.kd_vec)
-        err, acc_cmd, qdd_f = pose_control_accelerations(
+        e = np.empty
+        err, acc_cmd, qdd_f = e(3), e(3), e(4)
+        pose_control_accelerations(
             x, x_dot, np.asarray(x_d, dtype=float), np.asarray(x_dot_d, dtype=float),
             np.asarray(x_ddot_d, dtype=float), kp, kd, kin.points, kin.rotations, kin.object_position,
             model.parent_frame_motions((kin.contacts[0].pad, kin.contacts[1].pad)), float(x_dot[2]), kin.J, kin.J_carriage, a_c,
+            err, acc_cmd, qdd_f,
         )
         qdd = np.zeros(model.nv)
         qdd[model.carriage_idx] = a_c
@@ -268,9 +271,10 @@ class ComputedTorque:
             m = float(object_mass_kg)
             inertia = obj.inertia_kg_m2 * m / obj.mass_kg
             w_o = np.array([m * acc_cmd[0], m * (acc_cmd[1] - model.gravity_world[2]), inertia * acc_cmd[2]])
-        tau_sat, tau, tau_grip, wrench, f_object = computed_torque_terms(
+        tau_sat, tau, tau_grip, wrench, f_object = e(4), e(4), e(4), e(3), e(4)
+        computed_torque_terms(
             kin.J, kin.G, kin.G_pinv, kin.points, kin.rotations, tau_g, w_o, float(fn_ref_n),
-            self._effort, self.compensate_finger_squeeze,
+            self._effort, self.compensate_finger_squeeze, tau_sat, tau, tau_grip, wrench, f_object,
         )
         return CTResult(
             tau_nm=tau_sat,

@@ -80,8 +80,12 @@ class ObjectEstimator:
         model = self.model
         model.update(meas.q, meas.v)
         pair = (contacts[0], contacts[1])
-        points, rotations, J, Jc, centre, radius, G, Gp, pose, twist, gqm = estimate_terms(
-            *model.contact_frame_data(pair), model.finger_column_table, model.carriage_idx, meas.v
+        e = np.empty
+        points, rotations, J, Jc, centre, G, Gp, pose, twist = (
+            e((2, 3)), e((2, 3, 3)), e((4, 4)), e((4, 2)), e(3), e((3, 4)), e((4, 3)), e(3), e(3))
+        radius, gqm = estimate_terms(
+            *model.contact_frame_data(pair), model.finger_column_table, model.carriage_idx, meas.v,
+            points, rotations, J, Jc, centre, G, Gp, pose, twist,
         )
         kin = GraspKinematics(pair, centre, points, rotations, G, J, Jc)._seed(Gp, gqm)
         return ObjectEstimate(True, pose, twist, radius, contacts, kin)

@@ -251,17 +251,19 @@ def finger_accelerations(points, rotations, object_position, motion, acc_cmd, om
 @numba.njit(**_JIT)
 def pose_control_accelerations(
     x, x_dot, x_d, x_dot_d, x_ddot_d, kp, kd, points, rotations, object_position, motion, omega, J, Jc,
-    carriage_acc,
+    carriage_acc, err_out, acc_out, qdd_out,
 ):
     """The object-pose law's acceleration and the finger accelerations that realise it.
 
     ``e = x - x_d`` (angle wrapped to [-pi, pi)), ``acc = xdd_d - Kd (x_dot - x_dot_d) - Kp e``
-    (eq. 4-21), then :func:`finger_accelerations`. Returns ``(e, acc, qdd_fingers)``."""
+    (eq. 4-21), then :func:`finger_accelerations`. Writes ``e``, ``acc`` (3,) and the finger
+    accelerations (4,) into ``err_out``, ``acc_out``, ``qdd_out``."""
     err = x - x_d
     err[2] = (err[2] + math.pi) % (2.0 * math.pi) - math.pi
     acc = x_ddot_d - kd * (x_dot - x_dot_d) - kp * err
-    qdd = finger_accelerations(points, rotations, object_position, motion, acc, omega, J, Jc, carriage_acc)
-    return err, acc, qdd
+    qdd_out[:] = finger_accelerations(points, rotations, object_position, motion, acc, omega, J, Jc, carriage_acc)
+    err_out[:] = err
+    acc_out[:] = acc
 
 
 @numba.njit(**_JIT)
@@ -289,13 +291,16 @@ def grip_internal(points, rotations, fn_n):
 
 
 @numba.njit(**_JIT)
-def computed_torque_terms(J, G, G_pinv, points, rotations, tau_g, w_o, fn_n, effort, compensate):
+def computed_torque_terms(
+    J, G, G_pinv, points, rotations, tau_g, w_o, fn_n, effort, compensate,
+    tau_sat, tau_out, tau_grip_out, wrench_out, f_object_out,
+):
     """The torque side of the computed-torque law (eq. 4-21, 4-22), RNEA-based.
 
     ``tau_g`` (4,): finger torques of the hand's own motion (RNEA); ``w_o`` (3,): the object
-    wrench ``M_o a + N_o``. Returns ``(tau_sat, tau, tau_grip, wrench, f_object)``: torques
-    after and before saturation at ``effort`` [N m], the grip part ``J^T f_int``, the object
-    wrench ``F~ = G J^-T tau_g + W_o`` and the contact forces on the object [N]. With
+    wrench ``M_o a + N_o``. Writes into the last five arrays: the torques after and before
+    saturation at ``effort`` [N m] (4,), the grip part ``J^T f_int`` (4,), the object wrench
+    ``F~ = G J^-T tau_g + W_o`` (3,) and the contact forces on the object [N] (4,). With
     ``compensate`` the null-space part of the fingers' own load is cancelled (default law).
     """
     f_fingers = solve_block_diagonal(J, tau_g, True)
@@ -309,10 +314,12 @@ def computed_torque_terms(J, G, G_pinv, points, rotations, tau_g, w_o, fn_n, eff
         tau = tau + _mv(J.T, f_null)
     else:
         f_object = f_object - f_null
-    tau_sat = np.empty(4)
     for k in range(4):
         tau_sat[k] = min(max(tau[k], -effort[k]), effort[k])
-    return tau_sat, tau, tau_grip, wrench, f_object
+    tau_out[:] = tau
+    tau_grip_out[:] = tau_grip
+    wrench_out[:] = wrench
+    f_object_out[:] = f_object
 
 
 @numba.njit(**_JIT)
@@ -336,15 +343,20 @@ def sphere_centre(points, normals):
 
 
 @numba.njit(**_JIT)
-def estimate_terms(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carriage, v):
+def estimate_terms(
+    pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carriage, v,
+    points_out, rotations_out, J_out, Jc_out, centre_out, G_out, Gp_out, pose_out, twist_out,
+):
     """The object estimate of :class:`sdh_control.estimation.ObjectEstimator` in one call.
 
-    Inputs as for :func:`contact_kinematics`, plus the joint velocities ``v`` (nv,). Returns
-    ``(points, rotations, J, J_carriage, centre, radius, G, G_pinv, pose, twist, gqm)``: the
-    contact kinematics; the sphere centre [m] (3,) and radius [m] (NaN when not estimable);
-    G (3 x 4) and its pseudo-inverse about that centre; the pose (x, z, phi) with ``phi``
-    the direction of the line from contact 1 to contact 2 [rad]; the twist
-    ``G^+T (J v_f + J_c v_c)`` (vx, vz, omega); and the GQM of ``H = G^+T J``.
+    Inputs as for :func:`contact_kinematics`, plus the joint velocities ``v`` (nv,). Writes
+    the contact kinematics (``points_out`` (2, 3), ``rotations_out`` (2, 3, 3), ``J_out``
+    (4, 4), ``Jc_out`` (4, 2)); the sphere centre [m] (3,); G (3 x 4) and its pseudo-inverse
+    (4 x 3) about that centre; the pose (x, z, phi) with ``phi`` the direction of the line
+    from contact 1 to contact 2 [rad]; and the twist ``G^+T (J v_f + J_c v_c)`` (vx, vz,
+    omega). Returns ``(radius, gqm)``: the sphere radius [m] (NaN when not estimable) and
+    the GQM of ``H = G^+T J``. (Arrays come in to be filled: numba's boxing of a returned
+    array costs more than the caller's ``np.empty``.)
     """
     points, rotations, J, Jc = contact_kinematics(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carriage)
     normals = np.empty((2, 3))
@@ -374,7 +386,16 @@ def estimate_terms(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carria
             for k in range(4):
                 acc += Gp[k, r] * J[k, c]
             H[r, c] = acc
-    return points, rotations, J, Jc, centre, radius, G, Gp, pose, twist, isotropy_3(H)
+    points_out[:] = points
+    rotations_out[:] = rotations
+    J_out[:] = J
+    Jc_out[:] = Jc
+    centre_out[:] = centre
+    G_out[:] = G
+    Gp_out[:] = Gp
+    pose_out[:] = pose
+    twist_out[:] = twist
+    return radius, isotropy_3(H)
 
 
 @numba.njit(**_JIT)
