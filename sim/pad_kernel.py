@@ -22,7 +22,7 @@ import numpy as np
 
 from sdh_control.tactile import pad_reading_values
 
-__all__ = ["taxel_integrals_into", "patch_into", "pad_frame_into", "GL_NODES", "GL_WEIGHTS"]
+__all__ = ["taxel_integrals_into", "patch_into", "pad_frame_into", "pad_frame_one", "GL_NODES", "GL_WEIGHTS"]
 
 #: 4-point Gauss-Legendre nodes and weights on [-1, 1]
 GL_NODES, GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
@@ -131,4 +131,18 @@ def pad_frame_into(
         patch_into(scratch, u_edges, v_edges, pitch, taxel_area, patches[k, 0], patches[k, 1],
                    patches[k, 2], patches[k, 3], nodes, weights)
         p += scratch
+    return pad_reading_values(p, u_centres, v_centres, taxel_area)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def pad_frame_one(
+    p: np.ndarray, scratch: np.ndarray, u_edges: np.ndarray, v_edges: np.ndarray, pitch: float,
+    taxel_area: float, u_centres: np.ndarray, v_centres: np.ndarray, u: float, v: float, force: float,
+    a: float, nodes: np.ndarray, weights: np.ndarray,
+) -> tuple[float, float, float]:
+    """:func:`pad_frame_into` of a single patch given as scalars (the usual case, one contact
+    on the pad: no patch array to build); the same operations, so the same bits."""
+    p[:, :] = 0.0
+    patch_into(scratch, u_edges, v_edges, pitch, taxel_area, u, v, force, a, nodes, weights)
+    p += scratch
     return pad_reading_values(p, u_centres, v_centres, taxel_area)

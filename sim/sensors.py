@@ -18,7 +18,7 @@ import pybullet as pb
 from sdh_control.measurement import Measurement
 from sdh_control.model import PAD_FRAMES
 from sdh_control.tactile import DEFAULT_CONTACT_THRESHOLD_N, DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, read_pad
-from sim.pad_kernel import GL_NODES, GL_WEIGHTS, pad_frame_into
+from sim.pad_kernel import GL_NODES, GL_WEIGHTS, pad_frame_into, pad_frame_one
 from sim.pad_synthesis import MIN_PATCH_RADIUS_PITCHES, SensorNoise, patch_radius_unchecked
 from sim.world import World
 
@@ -198,6 +198,10 @@ class PadSensors:
         arithmetic)."""
         args = self._synth_args[pad]
         floor, pitch = self._min_patch[pad], args[4]
+        if len(mine) == 1:  # the usual case: no patch array to build
+            c = mine[0]
+            a = patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor)
+            return pad_frame_one(*args, c.u_m, c.v_m, c.normal_force_n, a, GL_NODES, GL_WEIGHTS)
         patches = np.array([
             (c.u_m, c.v_m, c.normal_force_n,
              patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor))
