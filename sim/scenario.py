@@ -288,7 +288,7 @@ def _run(
     tip_drop = geom.b + geom.c + geom.l2
     step = 0
     next_start = -math.inf  # earliest start of a phase after the current one [s]
-    clock = time.perf_counter if time_stages else (lambda: 0.0)
+    clock = time.perf_counter if time_stages else float  # float() is 0.0: the cheapest no-op clock
     stages = dict.fromkeys(("sense", "friction", "control", "actuate", "step", "monitor", "record"), 0.0)
     while True:
         t = world.time_s
@@ -393,10 +393,12 @@ def _run(
                     no_contact_since[f - 1] = None
                 elif no_contact_since[f - 1] is None:
                     no_contact_since[f - 1] = t
-            gone = [s for s in no_contact_since if s is not None and t - s >= config.loss_window_s]
-            if gone:
-                lost_at, lost_reason = min(gone), "a finger lost contact with the item"
-                break
+            s1, s2 = no_contact_since
+            if s1 is not None or s2 is not None:
+                gone = [s for s in no_contact_since if s is not None and t - s >= config.loss_window_s]
+                if gone:
+                    lost_at, lost_reason = min(gone), "a finger lost contact with the item"
+                    break
             if centre[2] < ql[1] - tip_drop:
                 lost_at, lost_reason = t, "item dropped below the fingertips"
                 break
