@@ -31,6 +31,12 @@ Parameters: every :class:`~sim.scenario.ScenarioConfig` field but ``product`` an
 and ``product``, ``product_file``, ``thesis``. ``thesis`` sets defaults; fields given
 explicitly win. Optional fields (``constant_force_n``, ``mu_static``, ...) take ``"none"``.
 
+Runs that differ only in the computed-torque gains (``kp``, ``kd``) share their start: each
+worker simulates it once, up to the moment the grasp starts, and forks every further such run
+from there (:mod:`sim.branching`; bit-identical to a run from scratch, about 0.1 s saved per
+run of E1). Where forking is not available (a Dask worker's threads, Windows) every run starts
+from scratch, with the same results.
+
 Each JSONL line: ``key`` (16 hex digits of the SHA-256 of the canonical JSON of the run's
 full resolved configuration, defaults and product data included, so a changed default or
 product never resumes onto stale results), ``sweep``, ``index``, ``params``, ``status``
