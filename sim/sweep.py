@@ -436,6 +436,9 @@ def _worker_init(started: Any = None) -> None:
     """Pool workers leave Ctrl-C to the parent, which stops them."""
     global _STARTED
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # a forked worker inherits the CLI's SIGTERM handler (which raises KeyboardInterrupt):
+    # the pool's terminate() must end the worker (and with it its shared starts)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _STARTED = started
 
 
