@@ -336,11 +336,12 @@ class HandModel:
         acceleration (after :meth:`update` with ``v``)."""
         model, data = self.model, self.data
         out = np.empty((len(pads), 5, 3))
+        flat = out.reshape(len(pads), 15)  # a view: rows of (position, v, w, a, alpha)
         for i, pad in enumerate(pads):
             fid = self._pad_parent_frame[pad]
-            out[i, 0] = self._parent_oMf[pad].translation
-            out[i, 1:3] = pin.getFrameVelocity(model, data, fid, _LWA).vector.reshape(2, 3)
-            out[i, 3:5] = pin.getFrameAcceleration(model, data, fid, _LWA).vector.reshape(2, 3)
+            flat[i, 0:3] = self._parent_oMf[pad].translation
+            flat[i, 3:9] = pin.getFrameVelocity(model, data, fid, _LWA).vector
+            flat[i, 9:15] = pin.getFrameAcceleration(model, data, fid, _LWA).vector
         return out
 
     def point_velocity(self, pad: str, point_world: np.ndarray) -> np.ndarray:

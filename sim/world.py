@@ -40,6 +40,9 @@ __all__ = [
     "GRIPPER_FRICTION",
 ]
 
+_CARRIAGE_KP = (0.2, 0.2)  # carriage position-control gains (pybullet's normalised units)
+_CARRIAGE_KD = (1.0, 1.0)
+
 #: ``lateralFriction`` of the gripper links when the item side carries 1/GRIPPER_FRICTION of
 #: the pair coefficient; see :meth:`World.set_pair_friction`.
 GRIPPER_FRICTION = 1.0
@@ -452,7 +455,7 @@ class World:
             targetPositions=[float(position[0]), float(position[1])],
             targetVelocities=[float(velocity[0]), float(velocity[1])],
             forces=[self.carriage_force_n] * 2,
-            positionGains=[0.2, 0.2], velocityGains=[1.0, 1.0],
+            positionGains=_CARRIAGE_KP, velocityGains=_CARRIAGE_KD,
             physicsClientId=self.cid,
         )
 
