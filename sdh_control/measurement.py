@@ -63,4 +63,5 @@ class Measurement:
     @property
     def grip_force_n(self) -> float:
         """Measured gripping force: the sum of all pads' normal forces [N]."""
-        return sum(p.force_n for p in self.pads)
+        a, b, c, d = self.pads  # four, checked at construction; no generator every tick
+        return 0 + a.force_n + b.force_n + c.force_n + d.force_n  # sum()'s order and start
