@@ -36,24 +36,19 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from sdh_control.grasp_controller import ControllerConfig
 from sim.cli import InputError, OneLineParser
 from sim.metrics import grasped_mask, item_bounds, run_metrics
-from sim.pick import THESIS_SETTINGS
-from sim.products import get_product
 from sim.scenario import RunResult, ScenarioConfig, run_scenario
+from sim.sweep import build_config
 
 __all__ = ["EXPERIMENTS", "main", "run_experiment"]
 
 
 def _config(product: str, *, thesis: bool, excite: bool = False, mu_static: float | None = None,
             mu_kinetic: float | None = None, **ctl: Any) -> ScenarioConfig:
-    base: dict[str, Any] = dict(THESIS_SETTINGS) if thesis else {}
-    base.update(ctl)
-    return ScenarioConfig(
-        product=get_product(product), controller=ControllerConfig(**base), load_phase=not thesis,
-        excite=excite, mu_static=mu_static, mu_kinetic=mu_kinetic,
-    )
+    """One run's configuration, assembled and validated as a sweep's (:func:`sim.sweep.build_config`)."""
+    return build_config({"product": product, "thesis": thesis, "excite": excite, "mu_static": mu_static,
+                         "mu_kinetic": mu_kinetic, **ctl})
 
 
 def _run_many(configs: dict[str, ScenarioConfig], workers: int) -> dict[str, RunResult]:
@@ -307,7 +302,6 @@ def e5(out: Path, workers: int, progress) -> dict[str, Any]:
     return _compare(configs, "E5: nominal ball, ESC from 2.45 N: gamma sweep vs f_n,max", out / "e5_gamma.png",
                        {"gamma_10": "fails", "gamma_30_50": "below f_n,max", "gamma_70": "just above",
                         "gamma_90": "far above"}, workers)
-    return summary
 
 
 def e6(out: Path, workers: int, progress) -> dict[str, Any]:

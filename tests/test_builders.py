@@ -9,7 +9,6 @@ the per-step torques of ``Item.apply_internal_forces`` add to.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
