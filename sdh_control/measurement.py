@@ -33,9 +33,7 @@ class Measurement:
     pads: tuple[PadReading, ...]
 
     def __post_init__(self) -> None:
-        t = self.time_s
-        if type(t) is not float or not math.isfinite(t):  # the tick's float: one check; else the full one
-            require_finite(t, "time_s")
+        require_finite(self.time_s, "time_s")
         for name in ("q", "v"):
             arr = np.asarray(getattr(self, name), dtype=float)
             # a measurement is built every control tick: plain-float checks (a numpy

@@ -19,6 +19,8 @@ def _as_float(value: object, name: str, what: str) -> float:
 
 def require_finite(value: float, name: str) -> float:
     """``value`` as a float if it is a finite number, else ValueError naming ``name``."""
+    if type(value) is float and math.isfinite(value):  # the usual case, checked every tick
+        return value
     v = _as_float(value, name, "finite")
     if not math.isfinite(v):
         raise ValueError(f"{name} must be finite, got {value!r}")

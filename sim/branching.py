@@ -198,7 +198,7 @@ class SharedStarts:
             reply = _await(template.conn, self._seq)
         except (EOFError, OSError):  # the template died: this run from scratch, a new one next time
             self._drop(template, kill=True)
-            self._seen.append(config)
+            self._remember(config, reaches_grasp=True)
             return self.finish(self.runner(config), arg)
         except BaseException:  # e.g. an interrupt mid-request: the pipe's state is unknown
             self._drop(template, kill=True)
@@ -292,12 +292,13 @@ class SharedStarts:
         if t.conn is None:
             return
         if kill:
-            for target in (lambda: os.killpg(t.pid, signal.SIGKILL), lambda: os.kill(t.pid, signal.SIGKILL)):
-                try:  # the group (template and its run); the pid alone if the group is not set up yet
-                    target()
-                    break
+            try:  # the group: the template and its run
+                os.killpg(t.pid, signal.SIGKILL)
+            except OSError:  # no group yet (or gone): the template alone
+                try:
+                    os.kill(t.pid, signal.SIGKILL)
                 except OSError:
-                    continue
+                    pass
         else:
             try:
                 t.conn.send(None)

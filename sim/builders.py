@@ -234,6 +234,7 @@ class Item:
     links: _NetLinks | None = None
     max_link_stretch_m: float = 0.0
     _links_at: tuple[int, int] | None = field(default=None, repr=False)
+    _radii: dict[tuple[int, int], float] = field(default_factory=dict, init=False, repr=False)
 
     @property
     def grip(self) -> PlanarBody:
@@ -245,11 +246,18 @@ class Item:
         return tuple(b.body_id for b in self.bodies)
 
     def radius_of(self, body_id: int, link: int) -> float:
-        """Sphere radius of a (body, link) of this item [m] (0 if it is not one)."""
-        for b in self.bodies:
-            if b.body_id == body_id and link in b.shape_links:
-                return b.radii_m[b.shape_links.index(link)]
-        return 0.0
+        """Sphere radius of a (body, link) of this item [m] (0 if it is not one); looked up
+        once per (body, link), then remembered (the sensors ask for every contact every step)."""
+        key = (body_id, link)
+        radius = self._radii.get(key)
+        if radius is None:
+            radius = 0.0
+            for b in self.bodies:
+                if b.body_id == body_id and link in b.shape_links:
+                    radius = float(b.radii_m[b.shape_links.index(link)])
+                    break
+            self._radii[key] = radius
+        return radius
 
     def positions(self, world: World) -> np.ndarray:
         """World centres of every sphere of the item [m] (n, 3); row 0 is the gripped one."""

@@ -110,17 +110,11 @@ class FrictionSwitch:
                 for link, st in zip(links, pb.getLinkStates(body, links, computeLinkVelocity=1, physicsClientId=cid))
             }
         for c in contacts:
-            px, py, pz = c.point
-            # v + w x (p - c) of both material points, inline (:meth:`_point_velocity`, same
-            # operations: a call per point cost as much as the arithmetic)
-            (cx, cy, cz), _, _, _, _, _, (vx, vy, vz), (wx, wy, wz) = phalanx_states[c.phalanx]
-            qx, qy, qz = px - cx, py - cy, pz - cz
-            fx, fy, fz = vx + wy * qz - wz * qy, vy + wz * qx - wx * qz, vz + wx * qy - wy * qx
-            (cx, cy, cz), _, _, _, _, _, (vx, vy, vz), (wx, wy, wz) = item_states[(c.body_id, c.link)]
-            qx, qy, qz = px - cx, py - cy, pz - cz
-            ix, iy, iz = vx + wy * qz - wz * qy, vy + wz * qx - wx * qz, vz + wx * qy - wy * qx
+            p = c.point
+            vf = self._point_velocity(phalanx_states[c.phalanx], p)
+            vi = self._point_velocity(item_states[(c.body_id, c.link)], p)
             n = c.normal
-            rx, ry, rz = fx - ix, fy - iy, fz - iz
+            rx, ry, rz = vf[0] - vi[0], vf[1] - vi[1], vf[2] - vi[2]
             rn = rx * n[0] + ry * n[1] + rz * n[2]
             rx, ry, rz = rx - rn * n[0], ry - rn * n[1], rz - rn * n[2]
             speed = math.sqrt(rx * rx + ry * ry + rz * rz)

@@ -393,12 +393,10 @@ def _run(
                     no_contact_since[f - 1] = None
                 elif no_contact_since[f - 1] is None:
                     no_contact_since[f - 1] = t
-            s1, s2 = no_contact_since
-            if s1 is not None or s2 is not None:
-                gone = [s for s in no_contact_since if s is not None and t - s >= config.loss_window_s]
-                if gone:
-                    lost_at, lost_reason = min(gone), "a finger lost contact with the item"
-                    break
+            gone = [s for s in no_contact_since if s is not None and t - s >= config.loss_window_s]
+            if gone:
+                lost_at, lost_reason = min(gone), "a finger lost contact with the item"
+                break
             if centre[2] < ql[1] - tip_drop:
                 lost_at, lost_reason = t, "item dropped below the fingertips"
                 break

@@ -71,8 +71,8 @@ class PadSensors:
     ----------
     world: the physics world.
     radius_of: callable ``(body_id, link) -> radius [m]`` of the touched sphere (0 when the
-        body is not a sphere, e.g. a box wall: then a point-size patch is used). Asked once
-        per (body, link): the radii are fixed for the life of the sensors.
+        body is not a sphere, e.g. a box wall: then a point-size patch is used); asked for
+        every contact every step (``Item.radius_of`` remembers its answers).
     noise: optional sensor noise; rng: its generator (seeded, for determinism).
     """
 
@@ -91,7 +91,6 @@ class PadSensors:
         self._pad_phalanx = {pad: phalanx for phalanx, pad in self._phalanx_pad.items()}
         #: this step's pybullet link state (with velocities) of each phalanx, by link name
         self.phalanx_states: dict[str, tuple] = {}
-        self._radius: dict[tuple[int, int], float] = {}  # radius_of, asked once per (body, link)
         # each pad's fixed arguments of the compiled synthesis, bound once
         self._synth_args = {
             pad: (self._pressure[pad], self._scratch[pad], g.u_edges_m, g.v_edges_m, g.pitch_m, g.taxel_area_m2,
@@ -129,7 +128,6 @@ class PadSensors:
         frames: dict[str, tuple] = {}  # pad frame origin and rotation, for the pads touched
         static = world.static_body_ids
         link_to_phalanx = world.link_to_phalanx
-        radii = self._radius
         out: list[TrueContact] = []
         for c in pb.getContactPoints(bodyA=world.gripper.body_id, physicsClientId=cid):
             force = c[9]
@@ -156,12 +154,10 @@ class PadSensors:
                 u = v = math.nan
             f1, d1, f2, d2 = c[10], c[11], c[12], c[13]
             body, link = c[2], c[4]
-            radius = radii.get((body, link))
-            if radius is None:
-                radius = radii[(body, link)] = float(self.radius_of(body, link))
             depth = -c[8]
             out.append(TrueContact(  # positional, in field order (phalanx, pad, u_m, v_m, ...)
-                phalanx, pad if on_face else None, u, v, force, depth if depth > 0.0 else 0.0, body, link, radius,
+                phalanx, pad if on_face else None, u, v, force, depth if depth > 0.0 else 0.0, body, link,
+                float(self.radius_of(body, link)),
                 p, n, (f1 * d1[0] + f2 * d2[0], f1 * d1[1] + f2 * d2[1], f1 * d1[2] + f2 * d2[2]),
             ))
         return out
@@ -198,15 +194,14 @@ class PadSensors:
         arithmetic)."""
         args = self._synth_args[pad]
         floor, pitch = self._min_patch[pad], args[4]
+
+        def radius(c: TrueContact) -> float:
+            return patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor)
+
         if len(mine) == 1:  # the usual case: no patch array to build
             c = mine[0]
-            a = patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor)
-            return pad_frame_one(*args, c.u_m, c.v_m, c.normal_force_n, a, GL_NODES, GL_WEIGHTS)
-        patches = np.array([
-            (c.u_m, c.v_m, c.normal_force_n,
-             patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor))
-            for c in mine
-        ]).reshape(-1, 4)
+            return pad_frame_one(*args, c.u_m, c.v_m, c.normal_force_n, radius(c), GL_NODES, GL_WEIGHTS)
+        patches = np.array([(c.u_m, c.v_m, c.normal_force_n, radius(c)) for c in mine]).reshape(-1, 4)
         return pad_frame_into(*args, patches, GL_NODES, GL_WEIGHTS)
 
     def measure(self) -> tuple[Measurement, list[TrueContact]]:
