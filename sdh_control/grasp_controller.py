@@ -22,7 +22,6 @@ mass estimate -> extremum seeking clamped by the torque limits -> mass estimate 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -171,15 +170,6 @@ class GraspController:
         self.slipping = False
         self.reanchors = 0
         self.fn_ref_n = math.nan
-
-    def set_gains(self, kp: float, kd: float) -> None:
-        """Retune the computed-torque gains [1/s^2], [1/s] from the next tick on (the
-        configuration is updated and validated; nothing else changes). Before the grasp
-        starts the gains are not used, so runs that differ only in them are the same until
-        then (:mod:`sim.branching` shares that start)."""
-        config = dataclasses.replace(self.config, kp=kp, kd=kd)
-        self.ct.set_gains(CTGains(config.kp, config.kd))
-        self.config = config
 
     # ------------------------------------------------------------------ slip
     def _slips(self, meas: Measurement) -> tuple[tuple[float, float], tuple[float, float]]:

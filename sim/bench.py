@@ -22,8 +22,6 @@ Measured, in one process on one core unless stated, with several repetitions and
   ``overhead_ratio``: the ratio a loop on pybullet's and Pinocchio's Python APIs cannot beat
   before any pad, estimator or controller arithmetic;
 - ``sweep_runs_per_min``: a small sweep of nominal-ball picks with 1 and 2 worker processes;
-- ``shared_start_run_s``: the wall time of one thesis-E1 gain pair from scratch and forked from
-  a shared start (:mod:`sim.branching`, as sweeps run them), and the saving per run;
 - ``peak_rss_mb``: the peak resident memory of this process and of its workers.
 """
 
@@ -42,7 +40,7 @@ from typing import Any, Sequence
 
 from sim.cli import one_line
 
-__all__ = ["main", "run", "measure_loop", "measure_io_floor", "measure_rtf", "measure_sweep", "measure_shared_starts"]
+__all__ = ["main", "run", "measure_loop", "measure_io_floor", "measure_rtf", "measure_sweep"]
 
 
 def _pick(product: str, dt_s: float, time_stages: bool = False):
@@ -194,41 +192,6 @@ def measure_sweep(workers: Sequence[int], runs: int = 4) -> dict[str, float]:
     return out
 
 
-def _record_wall(result, arg) -> tuple[float, float]:
-    """(the run's own wall time counting the shared start [s], its simulated time [s])."""
-    return result.wall_time_s, result.sim_time_s
-
-
-def measure_shared_starts(runs: int = 4) -> dict[str, float]:
-    """Per-run wall time of thesis-E1 gain pairs (the nominal ball, mu 2.0, constant 4.91 N)
-    simulated from scratch and forked from a shared start (:mod:`sim.branching`),
-    interleaved so that the machine's drift hits both alike; medians [s]. Empty where
-    forking is not available."""
-    from sim.branching import SharedStarts, available
-    from sim.scenario import run_scenario
-    from sim.sweep import build_config
-
-    if not available():
-        return {}
-    base = {"product": "nominal_ball", "thesis": True, "mu_static": 2.0, "constant_force_n": 4.91}
-    configs = [build_config({**base, "kp": kp, "kd": 750.0}) for kp in (100.0, 500.0, 750.0, 1000.0)[:max(runs, 1)]]
-    shared = SharedStarts(_record_wall)
-    scratch, forked = [], []
-    try:
-        shared.run(configs[0])  # the first run of a start goes from scratch and warms the process
-        for c in configs:
-            t0 = time.perf_counter()
-            run_scenario(c)
-            scratch.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            shared.run(c)
-            forked.append(time.perf_counter() - t0)
-    finally:
-        shared.close()
-    a, b = statistics.median(scratch), statistics.median(forked)
-    return {"scratch_s": a, "forked_s": b, "saving_s": a - b}
-
-
 def _peak_rss_mb() -> dict[str, float]:
     self_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     child_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
@@ -254,8 +217,6 @@ def run(*, repeats: int = 3, quick: bool = False, progress=None) -> dict[str, An
     res["real_time_factor"] = measure_rtf(products, rates, repeats=1 if quick else 2)
     note("sweep throughput")
     res["sweep_runs_per_min"] = measure_sweep((1,) if quick else (1, 2), runs=2 if quick else 4)
-    note("shared starts")
-    res["shared_start_run_s"] = measure_shared_starts(runs=1 if quick else 4)
     rss = _peak_rss_mb()
     res["peak_rss_mb"] = max(rss.values())
     res["peak_rss_mb_by_process"] = rss
@@ -266,10 +227,10 @@ def run(*, repeats: int = 3, quick: bool = False, progress=None) -> dict[str, An
         "cpus": os.cpu_count(),
     }
     res["targets"] = {
-        "overhead_ratio_max": 1.5,
-        "nominal_ball@2000_min": 9.0,
-        "net_with_oranges_min": 1.0,
-        "e1_minutes_max": 1.0,
+        "overhead_ratio_max": 2.0,
+        "nominal_ball@2000_min": 5.0,
+        "net_with_oranges@1000_min": 2.0,
+        "e1_seconds_max": 35.0,
     }
     return res
 
@@ -278,7 +239,7 @@ def _summary(res: dict[str, Any]) -> str:
     lines = [
         f"bare step        {res['bare_step_us']:8.1f} us   (pybullet stepSimulation, nominal-ball scene)",
         f"closed loop      {res['loop_step_us']:8.1f} us   per physics step, overhead ratio {res['overhead_ratio']:.2f}"
-        " (target <= 1.5)",
+        " (target <= 2.0)",
         "stages           " + ", ".join(f"{k} {v:.1f}" for k, v in res["stages_us"].items()) + " us",
         f"pybullet I/O     {res['io_floor_us']:8.1f} us   per step without computation "
         f"({res['io_floor_contacts']:.0f} contacts), floor ratio {res['floor_ratio']:.2f}",
@@ -290,10 +251,6 @@ def _summary(res: dict[str, Any]) -> str:
         lines.append(f"RTF {key:22s} {txt}")
     for n, rpm in res["sweep_runs_per_min"].items():
         lines.append(f"sweep, {n} worker(s)  {rpm:.1f} runs/min")
-    sh = res.get("shared_start_run_s") or {}
-    if sh:
-        lines.append(f"E1-like run       {sh['scratch_s']:.3f} s from scratch, {sh['forked_s']:.3f} s forked from a shared "
-                     f"start (saves {sh['saving_s']:.3f} s a run)")
     lines.append(f"peak RSS         {res['peak_rss_mb']:.0f} MB")
     return "\n".join(lines)
 

@@ -122,8 +122,8 @@ def run_metrics(result: RunResult) -> dict[str, Any]:
             for k, v in dataclasses.asdict(ctl).items()
         },
         "scenario": {
-            "load_phase": cfg.load_phase,
-            "excite": cfg.excite,
+            "load_phase": cfg.sequence.load_phase,
+            "excite": cfg.sequence.excite,
             "ground_truth_estimate": cfg.ground_truth_estimate,
         },
     }

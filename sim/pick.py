@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from sdh_control.grasp_controller import ControllerConfig
+from sdh_control.sequencer import SequenceConfig
 from sim.cli import InputError, OneLineParser, one_line
 from sim.metrics import item_bounds, run_metrics
 from sim.products import Product, get_product, load_inventory, load_product_file
@@ -90,9 +91,8 @@ def run(
     config = ScenarioConfig(
         product=item,
         controller=controller,
+        sequence=SequenceConfig(load_phase=load_phase and not thesis, excite=excite),
         dt_s=dt,
-        load_phase=load_phase and not thesis,
-        excite=excite,
         mu_static=mu_static,
         mu_kinetic=mu_kinetic,
         ground_truth_estimate=ground_truth,

@@ -30,13 +30,12 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable
-
 import numpy as np
 
 from sdh_control.extremum_seeking import plan_excitation
 from sdh_control.grasp_controller import ControllerConfig, GraspController
 from sdh_control.model import FingerGeometry, HandModel
+from sdh_control.sequencer import SequenceConfig
 from sdh_control.tactile import DISTAL_PAD
 from sdh_control.validation import require_positive
 from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, Shake, synchronised_segment
@@ -46,7 +45,7 @@ from sim.products import Product
 from sim.sensors import PadSensors
 from sim.world import World, WorldConfig
 
-__all__ = ["ScenarioConfig", "RunResult", "run_scenario", "same_start", "PHASES"]
+__all__ = ["ScenarioConfig", "RunResult", "run_scenario", "PHASES"]
 
 PHASES = ("settle", "close", "squeeze", "load", "excite", "transport", "hold")
 
@@ -60,22 +59,10 @@ class ScenarioConfig:
     ----------
     product: the (true) item.
     controller: the hand-side controller's parameters (its ``rate_hz`` is set to ``1/dt_s``).
+    sequence: the pick's phases (:class:`~sdh_control.sequencer.SequenceConfig`).
     dt_s: physics and control step [s].
-    load_phase: lift the item slowly before transport (see the module docstring).
-    load_lift_m, load_speed_m_s: height [m] and speed [m/s] of that lift.
-    load_hold_s: pause at the top of the lift [s].
-    load_tugs, load_tug_accel_m_s2, load_tug_period_s, load_tug_slip_m: before the lift, tug the
-        item straight up and back (one cycle of the excitation pattern: zero net motion; peak
-        acceleration [m/s^2], period [s]) while probing, and again as long as the pads slid
-        more than ``load_tug_slip_m`` [m] along the item during the last tug (it did not
-        follow), at most ``load_tugs`` times. The pads slide back on the way down, so the
-        probing adaptation stays on the pads. 0 switches it off. Measured (docs/results.md):
-        without tugs the 1 kg ball is lost at lift-off; with them every ball is held.
-    excite: shake before transport (thesis 6-4).
     mu_static, mu_kinetic: gripper-item friction (default: the product's).
     presettle_s: time the item gets to come to rest before the scenario's clock starts [s].
-    settle_s, close_timeout_s, squeeze_s, hold_s: phase durations [s].
-    loss_window_s: a finger without pad contact this long means the item is lost [s].
     ground_truth_estimate: feed the simulator's true object position to the controller
         instead of its estimate (comparison only; never the default).
     record_every: keep every n-th step in the time series.
@@ -83,24 +70,11 @@ class ScenarioConfig:
 
     product: Product
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    sequence: SequenceConfig = field(default_factory=SequenceConfig)
     dt_s: float = 0.0005
-    load_phase: bool = True
-    load_lift_m: float = 0.02
-    load_speed_m_s: float = 0.05
-    load_hold_s: float = 0.1
-    load_tugs: int = 6
-    load_tug_accel_m_s2: float = 1.5
-    load_tug_period_s: float = 0.4
-    load_tug_slip_m: float = 0.004
-    excite: bool = False
     mu_static: float | None = None
     mu_kinetic: float | None = None
     presettle_s: float = 0.3
-    settle_s: float = 0.1
-    close_timeout_s: float = 1.5
-    squeeze_s: float = 0.3
-    hold_s: float = 0.5
-    loss_window_s: float = 0.02
     ground_truth_estimate: bool = False
     record_every: int = 1
 
@@ -108,6 +82,8 @@ class ScenarioConfig:
         WorldConfig(dt_s=self.dt_s)  # validates dt_s
         if not isinstance(self.controller, ControllerConfig):
             raise ValueError("controller must be a ControllerConfig")
+        if not isinstance(self.sequence, SequenceConfig):
+            raise ValueError("sequence must be a SequenceConfig")
         rate = 1.0 / self.dt_s
         if self.controller.slip_cutoff_hz >= 0.5 * rate:
             raise ValueError(
@@ -119,14 +95,7 @@ class ScenarioConfig:
         for name in ("mu_static", "mu_kinetic"):
             if getattr(self, name) is not None:
                 require_positive(getattr(self, name), name)
-        for name in ("load_lift_m", "load_speed_m_s", "load_hold_s", "presettle_s", "settle_s", "close_timeout_s",
-                     "squeeze_s", "hold_s", "loss_window_s"):
-            require_positive(getattr(self, name), name)
-        if not (isinstance(self.load_tugs, int) and not isinstance(self.load_tugs, bool) and self.load_tugs >= 0):
-            raise ValueError(f"load_tugs must be a non-negative integer, got {self.load_tugs!r}")
-        require_positive(self.load_tug_accel_m_s2, "load_tug_accel_m_s2")
-        require_positive(self.load_tug_slip_m, "load_tug_slip_m")
-        require_positive(self.load_tug_period_s, "load_tug_period_s")
+        require_positive(self.presettle_s, "presettle_s")
         if not (isinstance(self.record_every, int) and self.record_every >= 1):
             raise ValueError(f"record_every must be a positive integer, got {self.record_every!r}")
 
@@ -141,6 +110,10 @@ class ScenarioConfig:
     def with_controller(self, **changes) -> "ScenarioConfig":
         """A copy with some controller parameters changed (e.g. ``gamma=70``)."""
         return dataclasses.replace(self, controller=dataclasses.replace(self.controller, **changes))
+
+    def with_sequence(self, **changes) -> "ScenarioConfig":
+        """A copy with some phase parameters changed (e.g. ``hold_s=2.0``)."""
+        return dataclasses.replace(self, sequence=dataclasses.replace(self.sequence, **changes))
 
 
 @dataclass(frozen=True)
@@ -205,30 +178,14 @@ def _grasp_pose(geom: FingerGeometry, radius: float) -> tuple[float, float]:
     return theta, min(d_contact, pad_end - 0.004)
 
 
-def same_start(a: ScenarioConfig, b: ScenarioConfig) -> bool:
-    """True when two configurations run identically until the grasp starts: they differ at
-    most in the computed-torque gains (``controller.kp``, ``controller.kd``), which act only
-    from then on."""
-    def strip(c: ScenarioConfig) -> ScenarioConfig:
-        return dataclasses.replace(c, controller=dataclasses.replace(c.controller, kp=0.0, kd=0.0))
-
-    return strip(a) == strip(b)
-
-
 def run_scenario(
     config: ScenarioConfig, *, world_config: WorldConfig | None = None, progress=None, time_stages: bool = False,
-    branch: Callable[[float], tuple[ScenarioConfig, float]] | None = None,
 ) -> RunResult:
     """Run one pick and place; never raises for a lost item or a diverging simulation.
 
     ``progress``, if given, is called with the simulated time every 1000 steps.
     ``time_stages`` accumulates the wall time of each stage of the loop (sense, friction,
     control, actuate, physics step, monitor, record) into ``RunResult.stage_times_s``.
-    ``branch``, if given, is called once, when the grasp starts (the fingers have closed on
-    the item; the computed-torque gains have not acted yet), with the wall time spent so
-    far [s]; it returns the configuration to go on with, which may differ from ``config``
-    only in ``controller.kp`` and ``controller.kd`` (see :func:`same_start`), and the wall
-    time to count for the start [s]. :mod:`sim.branching` forks the process there.
     """
     wall0 = time.perf_counter()
     product = config.product
@@ -257,14 +214,14 @@ def run_scenario(
         palm = (float(centre[0]), float(centre[2] + d_contact + geom.b + geom.c * math.cos(theta_c)))
         world.place_carriage(palm)
         world.reset_clock()
-        return _run(config, world, item, model, palm, wall0, progress, time_stages, branch)
+        return _run(config, world, item, model, palm, wall0, progress, time_stages)
     finally:
         world.close()
 
 
 def _run(
     config: ScenarioConfig, world: World, item: Item, model: HandModel, palm_start: tuple[float, float],
-    wall0: float, progress, time_stages: bool, branch=None,
+    wall0: float, progress, time_stages: bool,
 ) -> RunResult:
     dt = config.dt_s
     radius = config.product.grip_radius_m
@@ -281,7 +238,7 @@ def _run(
     tugs, tug_slid = 0, 0.0
     lost_at = lost_reason = diverged_reason = None
     no_contact_since: list[float | None] = [None, None]
-    n_est = int((config.settle_s + config.close_timeout_s + config.squeeze_s + 4.0 + config.hold_s) / dt / config.record_every) + 16
+    n_est = int((config.sequence.settle_s + config.sequence.close_timeout_s + config.sequence.squeeze_s + 4.0 + config.sequence.hold_s) / dt / config.record_every) + 16
     radii = np.array([r for b in item.bodies for r in b.radii_m])
     rec = _Recorder(n_est, len(radii))
     geom = model.geometry()
@@ -301,16 +258,16 @@ def _run(
         stages["friction"] += c2 - c1
         q = meas.q
         # --- phase sequencing
-        if phase == "settle" and t >= config.settle_s:
+        if phase == "settle" and t >= config.sequence.settle_s:
             phase, t_phase, phases["close"] = "close", t, t
-        elif (phase == "squeeze" and t - t_phase >= config.squeeze_s) or (tug_end is not None and t >= tug_end):
-            if phase == "squeeze" and config.load_phase and config.load_tugs > 0:
+        elif (phase == "squeeze" and t - t_phase >= config.sequence.squeeze_s) or (tug_end is not None and t >= tug_end):
+            if phase == "squeeze" and config.sequence.load_phase and config.sequence.load_tugs > 0:
                 tug_end, tugs, tug_slid = t, 0, math.inf  # start tugging (below)
                 phase, phases["load"] = "load", t
-            if tug_end is not None and tug_slid > config.load_tug_slip_m and tugs < config.load_tugs:
+            if tug_end is not None and tug_slid > config.sequence.load_tug_slip_m and tugs < config.sequence.load_tugs:
                 # the pads slid along the item during the last tug: it did not follow; tug
                 # again (the pads slide back on the way down, so the adaptation stays on them)
-                tug = Shake(palm_start, (0.0, 1.0), config.load_tug_accel_m_s2, config.load_tug_period_s, 1, t)
+                tug = Shake(palm_start, (0.0, 1.0), config.sequence.load_tug_accel_m_s2, config.sequence.load_tug_period_s, 1, t)
                 trajectory = PalmTrajectory(phases=((t, tug),))
                 tug_end, tugs, tug_slid = t + tug.duration, tugs + 1, 0.0
                 lift_end, t_end = math.inf, math.inf
@@ -344,13 +301,7 @@ def _run(
             out, touching = ctl.close(meas)
             if touching and ctl.start_grasp(meas):
                 phase, t_phase, phases["squeeze"] = "squeeze", t, t
-                if branch is not None:
-                    variant, start_wall = branch(time.perf_counter() - wall0)
-                    if not same_start(variant, config):
-                        raise ValueError("a branch may change only controller.kp and controller.kd")
-                    config, wall0 = variant, time.perf_counter() - start_wall
-                    ctl.set_gains(config.controller.kp, config.controller.kd)
-            elif t - t_phase > config.close_timeout_s:
+            elif t - t_phase > config.sequence.close_timeout_s:
                 lost_at, lost_reason = t, "fingers closed without feeling the item"
                 break
         else:
@@ -361,7 +312,7 @@ def _run(
                 true_pose = np.array([c[0], c[2]])
             try:
                 out = ctl.grasp(
-                    meas, setpoint, mode, ramp=(t - t_phase) / (0.5 * config.squeeze_s),
+                    meas, setpoint, mode, ramp=(t - t_phase) / (0.5 * config.sequence.squeeze_s),
                     probing=t < lift_end, true_pose=true_pose,
                 )
             except (ValueError, ArithmeticError) as exc:  # LinAlgError is a ValueError
@@ -393,7 +344,7 @@ def _run(
                     no_contact_since[f - 1] = None
                 elif no_contact_since[f - 1] is None:
                     no_contact_since[f - 1] = t
-            gone = [s for s in no_contact_since if s is not None and t - s >= config.loss_window_s]
+            gone = [s for s in no_contact_since if s is not None and t - s >= config.sequence.loss_window_s]
             if gone:
                 lost_at, lost_reason = min(gone), "a finger lost contact with the item"
                 break
@@ -442,24 +393,24 @@ def _palm_plan(config: ScenarioConfig, t0: float, start: tuple[float, float]) ->
     starts: dict[str, float] = {}
     t = t0
     pos = start
-    if config.load_phase:
+    if config.sequence.load_phase:
         starts["load"] = t
-        top = (start[0], start[1] + config.load_lift_m)
-        lift = synchronised_segment(start, top, a_path=0.5, v_path=config.load_speed_m_s)
+        top = (start[0], start[1] + config.sequence.load_lift_m)
+        lift = synchronised_segment(start, top, a_path=0.5, v_path=config.sequence.load_speed_m_s)
         segments.append((t, lift))
         t += lift.duration
         starts["_lift_end"] = t
-        segments.append((t, Hold(top, config.load_hold_s)))  # let the grip settle
-        t += config.load_hold_s
+        segments.append((t, Hold(top, config.sequence.load_hold_s)))  # let the grip settle
+        t += config.sequence.load_hold_s
         pos = top
-    path_t0 = t + (0.8 if config.excite else 0.0)
+    path_t0 = t + (0.8 if config.sequence.excite else 0.0)
     path = PickAndPlacePath(x0=pos[0], z0=pos[1], t0=path_t0)
-    if config.excite:
+    if config.sequence.excite:
         segments.append((t, plan_excitation(path, t0=t)))
         starts["excite"] = t
     segments.append((path.t0, path))
     starts["transport"] = path.t0
-    segments.append((path.t_end, Hold(path.end_pos, config.hold_s)))
+    segments.append((path.t_end, Hold(path.end_pos, config.sequence.hold_s)))
     starts["hold"] = path.t_end
     return PalmTrajectory(phases=tuple(segments)), starts
 

@@ -24,18 +24,13 @@ to a JSONL file as soon as it finishes. Rerunning a sweep onto the same file res
     mu_static = [1.0, 2.0]
     constant_force_n = [2.45, 4.91]
 
-Parameters: every :class:`~sim.scenario.ScenarioConfig` field but ``product`` and
-``controller`` (``dt_s``, ``load_phase``, ``excite``, ``mu_static``, ``hold_s``, ...), every
+Parameters: every :class:`~sim.scenario.ScenarioConfig` field but ``product``, ``controller``
+and ``sequence`` (``dt_s``, ``mu_static``, ``presettle_s``, ...), every
+:class:`~sdh_control.sequencer.SequenceConfig` field (``load_phase``, ``excite``, ``hold_s``, ...), every
 :class:`~sdh_control.grasp_controller.ControllerConfig` field but ``rate_hz`` (set from
 ``dt_s``) and ``nominal`` (``kp``, ``kd``, ``gamma``, ``fn_init_n``, ``constant_force_n``, ...),
 and ``product``, ``product_file``, ``thesis``. ``thesis`` sets defaults; fields given
 explicitly win. Optional fields (``constant_force_n``, ``mu_static``, ...) take ``"none"``.
-
-Runs that differ only in the computed-torque gains (``kp``, ``kd``) share their start: each
-worker simulates it once, up to the moment the grasp starts, and forks every further such run
-from there (:mod:`sim.branching`; bit-identical to a run from scratch, about 0.1 s saved per
-run of E1). Where forking is not available (a Dask worker's threads, Windows) every run starts
-from scratch, with the same results.
 
 Each JSONL line: ``key`` (16 hex digits of the SHA-256 of the canonical JSON of the run's
 full resolved configuration, defaults and product data included, so a changed default or
@@ -70,11 +65,11 @@ import numpy as np
 
 from sdh_control.grasp import gqm_percent, gqm_percent_comb, time_above
 from sdh_control.grasp_controller import ControllerConfig
+from sdh_control.sequencer import SequenceConfig
 from sim.cli import one_line
 from sim.metrics import grasped_mask, json_ready, run_metrics
 from sim.pick import THESIS_SETTINGS
 from sim.products import Product, get_product, load_inventory, load_product_file
-from sim.branching import SharedStarts
 from sim.scenario import RunResult, ScenarioConfig, run_scenario
 
 __all__ = [
@@ -83,7 +78,9 @@ __all__ = [
     "run_sweep", "load_results", "sweep_results", "gqm_table",
 ]
 
-_SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(ScenarioConfig) if f.name not in ("product", "controller")}
+_SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(ScenarioConfig)
+                    if f.name not in ("product", "controller", "sequence")}
+_SEQUENCE_FIELDS = {f.name: f for f in dataclasses.fields(SequenceConfig)}
 _CONTROLLER_FIELDS = {f.name: f for f in dataclasses.fields(ControllerConfig) if f.name not in ("rate_hz", "nominal")}
 _SPECIAL = {"product": "str", "product_file": "str", "thesis": "bool"}
 
@@ -91,9 +88,11 @@ _SPECIAL = {"product": "str", "product_file": "str", "thesis": "bool"}
 PARAMETERS: dict[str, str] = {
     **_SPECIAL,
     **{n: str(f.type) for n, f in _SCENARIO_FIELDS.items()},
+    **{n: str(f.type) for n, f in _SEQUENCE_FIELDS.items()},
     **{n: str(f.type) for n, f in _CONTROLLER_FIELDS.items()},
 }
 assert not set(_SCENARIO_FIELDS) & set(_CONTROLLER_FIELDS)
+assert not (set(_SCENARIO_FIELDS) | set(_CONTROLLER_FIELDS)) & set(_SEQUENCE_FIELDS)
 
 _TOP_KEYS = ("sweep", "base", "grid", "zip")
 _SWEEP_KEYS = ("name", "description", "samples")
@@ -214,14 +213,17 @@ def build_config(
     values = {name: _check_value(name, v) for name, v in params.items()}
     thesis = values.get("thesis", False)
     ctl: dict[str, Any] = dict(THESIS_SETTINGS) if thesis else {}
-    scen: dict[str, Any] = {"load_phase": False} if thesis else {}
+    seq: dict[str, Any] = {"load_phase": False} if thesis else {}
+    scen: dict[str, Any] = {}
     for name, v in values.items():
         if name in _CONTROLLER_FIELDS:
             ctl[name] = v
+        elif name in _SEQUENCE_FIELDS:
+            seq[name] = v
         elif name in _SCENARIO_FIELDS:
             scen[name] = v
     product = _product(values, Path(base_dir), {} if _files is None else _files)
-    return ScenarioConfig(product=product, controller=ControllerConfig(**ctl), **scen)
+    return ScenarioConfig(product=product, controller=ControllerConfig(**ctl), sequence=SequenceConfig(**seq), **scen)
 
 
 def _canonical(value: Any) -> Any:
@@ -410,15 +412,10 @@ def _record_of(result: RunResult, samples: int) -> dict[str, Any]:
     })
 
 
-#: this process's shared run starts (runs differing only in kp, kd fork from one start)
-_SHARED = SharedStarts(_record_of, runner=lambda config, **kw: run_scenario(config, **kw))
-
-
 def _execute(config: ScenarioConfig, samples: int) -> dict[str, Any]:
-    """Run one configuration; never raises (an exception becomes ``status = "failed"``).
-    Runs that differ only in the gains share their start (:mod:`sim.branching`)."""
+    """Run one configuration; never raises (an exception becomes ``status = "failed"``)."""
     try:
-        return _SHARED.run(config, samples)
+        return _record_of(run_scenario(config), samples)
     except Exception as exc:  # noqa: BLE001 - a sweep records every failure and goes on
         return _failed(exc)
 
@@ -437,7 +434,7 @@ def _worker_init(started: Any = None) -> None:
     global _STARTED
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     # a forked worker inherits the CLI's SIGTERM handler (which raises KeyboardInterrupt):
-    # the pool's terminate() must end the worker (and with it its shared starts)
+    # the pool's terminate() must end the worker
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _STARTED = started
 
@@ -601,13 +598,8 @@ def run_sweep(
         elif dask is not None:
             _run_dask(dask, sweep, pending, record)
         elif n_workers <= 1:
-            try:
-                for run in pending:
-                    record(run, _execute(run.config, sweep.samples))
-            except BaseException:
-                _SHARED.close(kill=True)
-                raise
-            _SHARED.close()
+            for run in pending:
+                record(run, _execute(run.config, sweep.samples))
         else:
             _run_pool(n_workers, start_method, sweep, pending, record)
     except KeyboardInterrupt:

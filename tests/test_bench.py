@@ -32,10 +32,6 @@ def test_bench_quick_reports_all_figures(capsys) -> None:
     assert res["stack_floor_ratio"] > res["floor_ratio"]
     assert res["overhead_floor_ratio"] == pytest.approx(
         (res["bare_step_us"] + res["io_floor_us"] + res["model_floor_us"]) / res["bare_step_us"])
-    sh = res["shared_start_run_s"]
-    if sh:  # forking available in this process
-        assert sh["scratch_s"] > 0 and sh["forked_s"] > 0
-        assert sh["saving_s"] == pytest.approx(sh["scratch_s"] - sh["forked_s"])
 
 
 def test_io_floor_grips_the_ball_and_measures_positive_costs() -> None:

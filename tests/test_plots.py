@@ -36,9 +36,10 @@ A, B = 0.02858, 0.098  # proximal joints at (-+A, -B) in the palm frame [m]
 def real_run():
     """A short real pick and place (fast closing, short squeeze and hold, sparse record)."""
     from sdh_control.grasp_controller import ControllerConfig
+    from sdh_control.sequencer import SequenceConfig
 
     cfg = ScenarioConfig(product=get_product("nominal_ball"), controller=ControllerConfig(close_speed_rad_s=2.0),
-                         settle_s=0.02, squeeze_s=0.1, hold_s=0.05, record_every=20)
+                         sequence=SequenceConfig(settle_s=0.02, squeeze_s=0.1, hold_s=0.05), record_every=20)
     return run_scenario(cfg)
 
 

@@ -17,6 +17,7 @@ from sdh_control.grasp import force_bounds, internal_force_in_null_space
 from sdh_control.grasp_controller import ControllerConfig
 from sdh_control.grasp_kinematics import grasp_kinematics
 from sdh_control.model import HandModel, PadPoint
+from sdh_control.sequencer import SequenceConfig
 from sim.metrics import run_metrics
 from sim.products import get_product, product_ids
 from sim.scenario import PHASES, ScenarioConfig, run_scenario
@@ -216,8 +217,8 @@ def test_same_inputs_same_outputs_full_pick(nominal):
 
 def test_load_tugs_validation() -> None:
     with pytest.raises(ValueError, match="load_tugs"):
-        ScenarioConfig(product=NOMINAL, load_tugs=-1)
+        SequenceConfig(load_tugs=-1)
     with pytest.raises(ValueError, match="load_tug_accel_m_s2"):
-        ScenarioConfig(product=NOMINAL, load_tugs=1, load_tug_accel_m_s2=float("nan"))
+        SequenceConfig(load_tugs=1, load_tug_accel_m_s2=float("nan"))
     with pytest.raises(ValueError, match="load_tug_slip_m"):
-        ScenarioConfig(product=NOMINAL, load_tugs=1, load_tug_slip_m=0.0)
+        SequenceConfig(load_tugs=1, load_tug_slip_m=0.0)

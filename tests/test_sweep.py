@@ -89,7 +89,7 @@ def test_shipped_sweeps_expand_to_the_thesis_grids():
     assert kds == [0.1, 0.5, 1, 5, 10, 50, 100, 250, 500, 750, 1000, 5000, 10000]
     for r in e1.runs:
         c = r.config
-        assert c.product.product_id == "nominal_ball" and c.mu_static == 2.0 and c.load_phase is False
+        assert c.product.product_id == "nominal_ball" and c.mu_static == 2.0 and c.sequence.load_phase is False
         assert c.controller.constant_force_n == 4.91 and c.controller.mass_rate == 0.0
     e5 = load_sweep("e5_gamma")
     assert [r.config.controller.gamma for r in e5.runs] == [10, 30, 50, 70, 90]
