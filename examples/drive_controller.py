@@ -18,7 +18,8 @@ import sys
 
 import numpy as np
 
-from sdh_control.grasp_controller import ControllerConfig, GraspController
+from sdh_control.config import ControllerConfig
+from sdh_control.grasp_controller import GraspController
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel, PadPoint
 from sdh_control.trajectory import Hold, PalmTrajectory, synchronised_segment

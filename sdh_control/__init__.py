@@ -30,7 +30,8 @@ from sdh_control.grasp import (
 )
 from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator, sphere_centre
 from sdh_control.extremum_seeking import ESCParams, ExtremumSeeking, plan_excitation
-from sdh_control.grasp_controller import ControllerConfig, ControlOutput, GraspController
+from sdh_control.config import ControllerConfig
+from sdh_control.grasp_controller import ControlOutput, GraspController
 from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
 from sdh_control.measurement import Measurement
 from sdh_control.model import FINGER_JOINTS, PAD_FRAMES, HandModel, JointLimits, PadPoint

@@ -45,7 +45,8 @@ __all__ = ["main", "run", "measure_loop", "measure_io_floor", "measure_rtf", "me
 
 def _pick(product: str, dt_s: float, time_stages: bool = False):
     from sim.products import get_product
-    from sim.scenario import ScenarioConfig, run_scenario
+    from sim.config import ScenarioConfig
+    from sim.scenario import run_scenario
 
     return run_scenario(ScenarioConfig(product=get_product(product), dt_s=dt_s), time_stages=time_stages)
 

@@ -38,7 +38,8 @@ from matplotlib.figure import Figure
 
 from sim.cli import InputError, OneLineParser
 from sim.metrics import grasped_mask, item_bounds, run_metrics
-from sim.scenario import RunResult, ScenarioConfig, run_scenario
+from sim.config import ScenarioConfig
+from sim.scenario import RunResult, run_scenario
 from sim.sweep import build_config
 
 __all__ = ["EXPERIMENTS", "main", "run_experiment"]

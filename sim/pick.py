@@ -13,12 +13,13 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from sdh_control.grasp_controller import ControllerConfig
+from sdh_control.config import ControllerConfig
 from sdh_control.sequencer import SequenceConfig
 from sim.cli import InputError, OneLineParser, one_line
 from sim.metrics import item_bounds, run_metrics
 from sim.products import Product, get_product, load_inventory, load_product_file
-from sim.scenario import RunResult, ScenarioConfig, run_scenario
+from sim.config import ScenarioConfig
+from sim.scenario import RunResult, run_scenario
 
 __all__ = ["main", "run", "summary_text", "build_parser", "THESIS_SETTINGS"]
 

@@ -26,94 +26,26 @@ and reported as diverged.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
 import numpy as np
 
 from sdh_control.extremum_seeking import plan_excitation
-from sdh_control.grasp_controller import ControllerConfig, GraspController
+from sdh_control.grasp_controller import GraspController
 from sdh_control.model import FingerGeometry, HandModel
-from sdh_control.sequencer import SequenceConfig
 from sdh_control.tactile import DISTAL_PAD
-from sdh_control.validation import require_positive
 from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, Shake, synchronised_segment
 from sim.builders import Item, build_product, rest_centre_height
-from sim.friction import FrictionModel, FrictionSwitch
-from sim.products import Product
+from sim.friction import FrictionSwitch
 from sim.sensors import PadSensors
+from sim.config import ScenarioConfig
 from sim.world import World, WorldConfig
 
-__all__ = ["ScenarioConfig", "RunResult", "run_scenario", "PHASES"]
+__all__ = ["RunResult", "run_scenario", "PHASES"]
 
 PHASES = ("settle", "close", "squeeze", "load", "excite", "transport", "hold")
 
-
-
-@dataclass(frozen=True)
-class ScenarioConfig:
-    """Everything one pick-and-place run needs.
-
-    Attributes
-    ----------
-    product: the (true) item.
-    controller: the hand-side controller's parameters (its ``rate_hz`` is set to ``1/dt_s``).
-    sequence: the pick's phases (:class:`~sdh_control.sequencer.SequenceConfig`).
-    dt_s: physics and control step [s].
-    mu_static, mu_kinetic: gripper-item friction (default: the product's).
-    presettle_s: time the item gets to come to rest before the scenario's clock starts [s].
-    ground_truth_estimate: feed the simulator's true object position to the controller
-        instead of its estimate (comparison only; never the default).
-    record_every: keep every n-th step in the time series.
-    """
-
-    product: Product
-    controller: ControllerConfig = field(default_factory=ControllerConfig)
-    sequence: SequenceConfig = field(default_factory=SequenceConfig)
-    dt_s: float = 0.0005
-    mu_static: float | None = None
-    mu_kinetic: float | None = None
-    presettle_s: float = 0.3
-    ground_truth_estimate: bool = False
-    record_every: int = 1
-
-    def __post_init__(self) -> None:
-        WorldConfig(dt_s=self.dt_s)  # validates dt_s
-        if not isinstance(self.controller, ControllerConfig):
-            raise ValueError("controller must be a ControllerConfig")
-        if not isinstance(self.sequence, SequenceConfig):
-            raise ValueError("sequence must be a SequenceConfig")
-        rate = 1.0 / self.dt_s
-        if self.controller.slip_cutoff_hz >= 0.5 * rate:
-            raise ValueError(
-                f"dt_s = {self.dt_s:g} s puts the {self.controller.slip_cutoff_hz:g} Hz slip cut-off at or above "
-                f"the Nyquist frequency; use dt_s < {0.5 / self.controller.slip_cutoff_hz:g} s"
-            )
-        if self.controller.rate_hz != rate:
-            object.__setattr__(self, "controller", dataclasses.replace(self.controller, rate_hz=rate))
-        for name in ("mu_static", "mu_kinetic"):
-            if getattr(self, name) is not None:
-                require_positive(getattr(self, name), name)
-        require_positive(self.presettle_s, "presettle_s")
-        if not (isinstance(self.record_every, int) and self.record_every >= 1):
-            raise ValueError(f"record_every must be a positive integer, got {self.record_every!r}")
-
-    @property
-    def friction(self) -> FrictionModel:
-        gf = self.product.gripper_friction
-        return FrictionModel(
-            mu_static=gf.mu_static if self.mu_static is None else self.mu_static,
-            mu_kinetic=gf.mu_kinetic if self.mu_kinetic is None else self.mu_kinetic,
-        )
-
-    def with_controller(self, **changes) -> "ScenarioConfig":
-        """A copy with some controller parameters changed (e.g. ``gamma=70``)."""
-        return dataclasses.replace(self, controller=dataclasses.replace(self.controller, **changes))
-
-    def with_sequence(self, **changes) -> "ScenarioConfig":
-        """A copy with some phase parameters changed (e.g. ``hold_s=2.0``)."""
-        return dataclasses.replace(self, sequence=dataclasses.replace(self.sequence, **changes))
 
 
 @dataclass(frozen=True)

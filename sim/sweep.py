@@ -64,13 +64,14 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from sdh_control.grasp import gqm_percent, gqm_percent_comb, time_above
-from sdh_control.grasp_controller import ControllerConfig
+from sdh_control.config import ControllerConfig
 from sdh_control.sequencer import SequenceConfig
 from sim.cli import one_line
 from sim.metrics import grasped_mask, json_ready, run_metrics
 from sim.pick import THESIS_SETTINGS
 from sim.products import Product, get_product, load_inventory, load_product_file
-from sim.scenario import RunResult, ScenarioConfig, run_scenario
+from sim.config import ScenarioConfig
+from sim.scenario import RunResult, run_scenario
 
 __all__ = [
     "SweepRun", "Sweep", "SweepSummary", "SweepInterrupted", "PARAMETERS",

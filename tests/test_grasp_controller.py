@@ -16,7 +16,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sdh_control.computed_torque import ObjectModel
-from sdh_control.grasp_controller import ControllerConfig, GraspController
+from sdh_control.config import ControllerConfig
+from sdh_control.grasp_controller import GraspController
 from sdh_control.measurement import Measurement
 from sdh_control.model import PAD_FRAMES, HandModel
 from sdh_control.tactile import PadReading, SlipFilterParams

@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 from sdh_control.grasp import force_bounds
-from sdh_control.grasp_controller import ControllerConfig
+from sdh_control.config import ControllerConfig
 from sim.metrics import GRASPED_PHASES, item_bounds, run_metrics
 from sim.products import BallProduct, Friction, get_product
-from sim.scenario import PHASES, ScenarioConfig, run_scenario
+from sim.config import ScenarioConfig
+from sim.scenario import PHASES, run_scenario
 
 CLI_KEYS = (
     "product", "held", "lost_at_s", "sim_time_s", "wall_time_s", "real_time_factor",

@@ -27,7 +27,8 @@ from sim.animate import (
 )
 from sim.plots import outcome_text, plot_run
 from sim.products import get_product
-from sim.scenario import ScenarioConfig, run_scenario
+from sim.config import ScenarioConfig
+from sim.scenario import run_scenario
 
 A, B = 0.02858, 0.098  # proximal joints at (-+A, -B) in the palm frame [m]
 
@@ -35,7 +36,7 @@ A, B = 0.02858, 0.098  # proximal joints at (-+A, -B) in the palm frame [m]
 @pytest.fixture(scope="module")
 def real_run():
     """A short real pick and place (fast closing, short squeeze and hold, sparse record)."""
-    from sdh_control.grasp_controller import ControllerConfig
+    from sdh_control.config import ControllerConfig
     from sdh_control.sequencer import SequenceConfig
 
     cfg = ScenarioConfig(product=get_product("nominal_ball"), controller=ControllerConfig(close_speed_rad_s=2.0),

@@ -14,13 +14,14 @@ import pytest
 
 from sdh_control.computed_torque import ComputedTorque, grip_internal_force
 from sdh_control.grasp import force_bounds, internal_force_in_null_space
-from sdh_control.grasp_controller import ControllerConfig
+from sdh_control.config import ControllerConfig
 from sdh_control.grasp_kinematics import grasp_kinematics
 from sdh_control.model import HandModel, PadPoint
 from sdh_control.sequencer import SequenceConfig
 from sim.metrics import run_metrics
 from sim.products import get_product, product_ids
-from sim.scenario import PHASES, ScenarioConfig, run_scenario
+from sim.config import ScenarioConfig
+from sim.scenario import PHASES, run_scenario
 
 NOMINAL = get_product("nominal_ball")
 BOUNDS = force_bounds(NOMINAL.evaluation_mass_kg, NOMINAL.gripper_friction.mu_static,

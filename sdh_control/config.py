@@ -1,0 +1,85 @@
+"""Parameters of the hand-side controller (:class:`~sdh_control.grasp_controller.GraspController`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from sdh_control.computed_torque import CTGains, ObjectModel
+from sdh_control.tactile import SlipFilterParams
+from sdh_control.validation import require_nonnegative, require_positive
+
+__all__ = ["ControllerConfig"]
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Parameters of the hand-side controller (units in brackets).
+
+    Attributes
+    ----------
+    kp, kd: computed-torque gains [1/s^2], [1/s] (thesis inventory choice 100 / 500).
+    gamma: extremum-seeking gain [N/m] in the move mode.
+    fn_init_n: initial reference gripping force [N] (2.45: the nominal item's static minimum).
+    constant_force_n: if set, no high level: the reference stays at this value [N].
+    gamma_load: extremum-seeking gain while probing in the load mode [N/m].
+    mass_rate, mass_rate_load: gains of the online mass estimate [kg/(m s)] (0: off).
+    slip_on_m_s, slip_off_m_s: filtered slip that starts / ends a slip event [m/s].
+    slip_cutoff_hz: slip low-pass cut-off [Hz] (thesis 250); rate_hz: control rate [Hz].
+    nominal: the controller's own object model (never the true item).
+    compensate_finger_squeeze: see :class:`~sdh_control.computed_torque.ComputedTorque`.
+    close_speed_rad_s: closing speed of the proximal joints [rad/s].
+    close_kp, close_kd: joint PD of the closing motion [N m/rad], [N m s/rad]
+        (``kd dt / I_distal`` must stay well below 1: 0.06 gives 0.2 at 2 kHz).
+    load_mass_always: let the mass estimate integrate during the load mode even while the
+        pads slip (integral action on the height: the item leaves the floor once the fingers
+        carry its weight, whatever the nominal model says). With gamma_load and
+        mass_rate_load 150 it holds the 0.5 kg ball (peak f_n,ref 7.8 N < its f_n,max 11.5 N)
+        and keeps the nominal ball at 5.72 N (< 5.74 N); off, the nominal ball peaks at
+        4.1 N but the 0.5 kg ball is lost (docs/results.md).
+    """
+
+    kp: float = 100.0
+    kd: float = 500.0
+    gamma: float = 70.0
+    fn_init_n: float = 2.45
+    constant_force_n: float | None = None
+    gamma_load: float = 150.0
+    mass_rate: float = 100.0
+    mass_rate_load: float = 150.0
+    slip_on_m_s: float = 0.005
+    slip_off_m_s: float = 0.001
+    slip_cutoff_hz: float = 250.0
+    rate_hz: float = 2000.0
+    nominal: ObjectModel = field(default_factory=ObjectModel)
+    compensate_finger_squeeze: bool = True
+    close_speed_rad_s: float = 0.6
+    close_kp: float = 8.0
+    close_kd: float = 0.06
+    load_mass_always: bool = True
+
+    def __post_init__(self) -> None:
+        CTGains(self.kp, self.kd)
+        require_nonnegative(self.gamma, "gamma")
+        require_positive(self.fn_init_n, "fn_init_n")
+        require_positive(self.rate_hz, "rate_hz")
+        require_positive(self.slip_cutoff_hz, "slip_cutoff_hz")
+        if self.slip_cutoff_hz >= 0.5 * self.rate_hz:
+            raise ValueError(
+                f"slip_cutoff_hz ({self.slip_cutoff_hz:g} Hz) must be below the Nyquist frequency "
+                f"of the control rate ({0.5 * self.rate_hz:g} Hz at rate_hz {self.rate_hz:g})"
+            )
+        if self.constant_force_n is not None:
+            require_positive(self.constant_force_n, "constant_force_n")
+        for name in ("gamma_load", "mass_rate", "mass_rate_load", "close_kd"):
+            require_nonnegative(getattr(self, name), name)
+        for name in ("slip_on_m_s", "slip_off_m_s", "close_speed_rad_s", "close_kp"):
+            require_positive(getattr(self, name), name)
+        if self.slip_off_m_s >= self.slip_on_m_s:
+            raise ValueError("slip_off_m_s must be below slip_on_m_s")
+        SlipFilterParams(self.slip_cutoff_hz, self.rate_hz)
+        if not isinstance(self.nominal, ObjectModel):
+            raise ValueError("nominal must be an ObjectModel")
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.rate_hz
