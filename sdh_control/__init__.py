@@ -10,22 +10,16 @@ from sdh_control.computed_torque import (
     CTGains,
     CTResult,
     ObjectModel,
-    combined_dynamics,
     grip_internal_force,
 )
 from sdh_control.grasp import (
-    PLANAR_ROWS,
     ForceBounds,
     GraspQuality,
-    contact_rotation,
     force_bounds,
     gqm_percent,
     gqm_percent_comb,
-    grasp_matrix,
     grasp_quality,
-    hand_object_jacobian,
     in_friction_cone,
-    planar_grasp_matrix,
     time_above,
 )
 from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator, sphere_centre
@@ -34,6 +28,7 @@ from sdh_control.grasp_controller import ControllerConfig, ControlOutput, GraspC
 from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
 from sdh_control.measurement import Measurement
 from sdh_control.model import FINGER_JOINTS, PAD_FRAMES, HandModel, JointLimits, PadPoint
+from sdh_control.planar_kernels import planar_grasp_matrix
 from sdh_control.tactile import DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, SlipFilter, SlipFilterParams, read_pad
 from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, Shake, TrapezoidProfile
 
@@ -65,7 +60,6 @@ __all__ = [
     "sphere_centre",
     "FINGER_JOINTS",
     "PAD_FRAMES",
-    "PLANAR_ROWS",
     "CTGains",
     "CTResult",
     "ComputedTorque",
@@ -76,16 +70,12 @@ __all__ = [
     "JointLimits",
     "ObjectModel",
     "PadPoint",
-    "combined_dynamics",
-    "contact_rotation",
     "force_bounds",
     "gqm_percent",
     "gqm_percent_comb",
     "grasp_kinematics",
-    "grasp_matrix",
     "grasp_quality",
     "grip_internal_force",
-    "hand_object_jacobian",
     "in_friction_cone",
     "planar_grasp_matrix",
     "time_above",

@@ -10,10 +10,16 @@ It is evaluated *RNEA-based* (:meth:`ComputedTorque.compute`): the desired objec
 acceleration gives, through the fundamental grasping constraint, the finger joint
 accelerations; ``pin.rnea`` with the carriage (palm) acceleration gives the finger torques
 ``tau_g``; the object model gives the object wrench ``W_o``; then
-``F~ = G J_h^-T tau_g + W_o``. This equals the combined-dynamics form of eq. 3-74 to 3-79
-(:func:`combined_dynamics`, palm at rest) and feeds forward the trajectory's inertial loads
-when the palm accelerates. The gripping force enters only through ``f_int``, which lies in
-the null space of ``G``: it squeezes without pushing the object.
+``F~ = G J_h^-T tau_g + W_o``. This is the one implementation of eq. 4-21/4-22 that runs; it
+equals the combined-dynamics form of eq. 3-74 to 3-79 (palm at rest), which is a test oracle
+(``combined_dynamics`` in ``tests/oracles.py``), and it feeds forward the trajectory's inertial
+loads when the palm accelerates. The gripping force enters only through ``f_int``, which lies
+in the null space of ``G``: it squeezes without pushing the object. The arithmetic is that of
+:mod:`sdh_control.planar_kernels`.
+
+Everything :meth:`ComputedTorque.compute` needs comes in as arguments: the joints ``q, v``
+(RNEA takes them explicitly) and the grasp kinematics, which carry the contact drifts; it
+updates the hand model itself when it is not given the kinematics.
 
 The object model (mass, size) is the controller's own nominal model: it never sees the true
 item (thesis requirement G7).
@@ -41,17 +47,10 @@ __all__ = [
     "CTGains",
     "CTResult",
     "ComputedTorque",
-    "combined_dynamics",
     "object_dynamics",
-    "wrap_angle",
     "grip_internal_force",
     "max_grip_force",
 ]
-
-
-def wrap_angle(a: float) -> float:
-    """Angle wrapped to [-pi, pi) [rad]."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -76,11 +75,6 @@ class ObjectModel:
         if self.inertia_kg_m2 is None:
             object.__setattr__(self, "inertia_kg_m2", 0.4 * self.mass_kg * self.radius_m**2)
         require_positive(self.inertia_kg_m2, "inertia_kg_m2")
-
-    @property
-    def mass_matrix(self) -> np.ndarray:
-        """Planar ``M_o = diag(m, m, I)`` (thesis eq. 3-72, planar rows)."""
-        return np.diag([self.mass_kg, self.mass_kg, self.inertia_kg_m2])
 
 
 @dataclass(frozen=True)
@@ -142,26 +136,38 @@ class CTResult:
     kinematics: GraspKinematics = field(repr=False)
 
 
-def object_dynamics(obj: ObjectModel, acceleration: np.ndarray, gravity_z: float) -> np.ndarray:
-    """Planar object wrench ``M_o a + C_o x_dot + N_o`` (``C_o = 0`` for world-aligned planar
-    coordinates about the centre of mass; ``N_o = (0, m g, 0)``) [N, N, N m]."""
+def object_dynamics(
+    obj: ObjectModel, acceleration: np.ndarray, gravity_z: float, mass_kg: float | None = None
+) -> np.ndarray:
+    """Object dynamics ``W_o = M_o a + C_o x_dot + N_o`` (eq. 3-71, 3-72, planar rows)
+    [N, N, N m], with ``M_o = diag(m, m, I)``, ``C_o = 0`` (world-aligned planar coordinates
+    about the centre of mass) and ``N_o = (0, -m g_z, 0)``.
+
+    ``mass_kg``: an estimate of the mass that replaces the nominal model's (the inertia
+    scales with it); None or the nominal mass gives the nominal model. The rows are written
+    out (a control-tick path: no 3 x 3 matrix; a non-finite component stays in its own row).
+    The two cases keep the rounding they had when they were written (``m a_z - m g_z`` and
+    ``m (a_z - g_z)``), so that results stay bit-identical.
+    """
     a = np.asarray(acceleration, dtype=float)
     if a.shape != (3,):
         raise ValueError(f"acceleration must have shape (3,), got {a.shape}")
-    m = obj.mass_kg
-    # M_o is diagonal: the products written out (a control-tick path; no 3 x 3 matrix). A
-    # non-finite component stays in its own row (the product with the matrix spread it).
-    return np.array([m * a[0], m * a[1] - m * gravity_z, obj.inertia_kg_m2 * a[2]])
+    if mass_kg is None or mass_kg == obj.mass_kg:
+        m = obj.mass_kg
+        return np.array([m * a[0], m * a[1] - m * gravity_z, obj.inertia_kg_m2 * a[2]])
+    if not (math.isfinite(mass_kg) and mass_kg > 0):
+        raise ValueError(f"object_mass_kg must be positive and finite, got {mass_kg!r}")
+    m = float(mass_kg)
+    inertia = obj.inertia_kg_m2 * m / obj.mass_kg
+    return np.array([m * a[0], m * (a[1] - gravity_z), inertia * a[2]])
 
 
 def grip_internal_force(kin: GraspKinematics, fn_n: float) -> np.ndarray:
-    """Planar contact forces (n1, t1, n2, t2) of a pure squeeze of total normal force
-    ``fn_n`` [N]: both fingers push along the line joining the contacts, which spans the null
-    space of the two-contact planar ``G``. For antipodal contacts (parallel pads) this is
-    ``fn/2`` along each inward normal (thesis eq. 4-22); for pads that are not parallel it
-    keeps the squeeze from pushing the item out of the grasp (a plain ``fn/2`` per normal would
-    then add a net force). Raises ValueError when the contacts coincide or face away from
-    each other."""
+    """The internal force ``f_int`` of eq. 4-22 (planar contact forces (n1, t1, n2, t2) [N] of
+    a pure squeeze of total normal force ``fn_n``) at the contacts of ``kin``: a call of
+    :func:`~sdh_control.planar_kernels.grip_internal`, which the law itself runs and which
+    documents the squeeze direction. Raises ValueError when the contacts coincide or face
+    away from each other."""
     return grip_internal(kin.points, kin.rotations, float(fn_n))
 
 
@@ -229,7 +235,8 @@ class ComputedTorque:
         fn_ref_n: reference gripping force, the sum of both normal forces [N].
         carriage_acc: palm acceleration (x, z) [m/s^2], fed to RNEA; default zero.
         kinematics: grasp kinematics already computed for this ``q, v`` and these contacts
-            (e.g. by the estimator) with the model updated; default: computed here.
+            (e.g. by the estimator); default: computed here (the hand model is updated with
+            ``q, v``). Nothing else is read from the hand model's cache.
         object_mass_kg: an online estimate of the object's mass [kg] that replaces the
             nominal model's (see :class:`sdh_control.estimation.MassAdaptation`); the
             inertia scales with it.
@@ -255,22 +262,14 @@ class ComputedTorque:
         pose_control_accelerations(
             x, x_dot, np.asarray(x_d, dtype=float), np.asarray(x_dot_d, dtype=float),
             np.asarray(x_ddot_d, dtype=float), kp, kd, kin.points, kin.rotations, kin.object_position,
-            model.parent_frame_motions((kin.contacts[0].pad, kin.contacts[1].pad)), float(x_dot[2]), kin.J, kin.J_carriage, a_c,
+            kin.drifts, float(x_dot[2]), kin.J, kin.J_carriage, a_c,
             err, acc_cmd, qdd_f,
         )
         qdd = np.zeros(model.nv)
         qdd[model.carriage_idx] = a_c
         qdd[model.finger_idx] = qdd_f
         tau_g = model.rnea(q, v, qdd)[model.finger_idx]
-        obj = self.obj
-        if object_mass_kg is None or object_mass_kg == obj.mass_kg:
-            w_o = object_dynamics(obj, acc_cmd, model.gravity_world[2])
-        else:  # the same law with the estimated mass (inertia scaled with it)
-            if not (math.isfinite(object_mass_kg) and object_mass_kg > 0):
-                raise ValueError(f"object_mass_kg must be positive and finite, got {object_mass_kg!r}")
-            m = float(object_mass_kg)
-            inertia = obj.inertia_kg_m2 * m / obj.mass_kg
-            w_o = np.array([m * acc_cmd[0], m * (acc_cmd[1] - model.gravity_world[2]), inertia * acc_cmd[2]])
+        w_o = object_dynamics(self.obj, acc_cmd, model.gravity_world[2], object_mass_kg)
         tau_sat, tau, tau_grip, wrench, f_object = e(4), e(4), e(4), e(3), e(4)
         computed_torque_terms(
             kin.J, kin.G, kin.G_pinv, kin.points, kin.rotations, tau_g, w_o, float(fn_ref_n),
@@ -293,52 +292,3 @@ def max_grip_force(result: CTResult, fn_ref_n: float, effort_nm: np.ndarray) -> 
     """Largest reference gripping force [N] the joint torque limits allow, the other torques
     of ``result`` (computed with ``fn_ref_n``) unchanged: grip torques are linear in f_n."""
     return max_grip(result.tau_grip_nm, result.tau_unsaturated_nm, float(fn_ref_n), np.asarray(effort_nm, dtype=float))
-
-
-def combined_dynamics(
-    model: HandModel,
-    obj: ObjectModel,
-    q: np.ndarray,
-    v: np.ndarray,
-    contacts: tuple[PadPoint, PadPoint],
-    x: np.ndarray,
-    x_dot: np.ndarray,
-    h: float = 1e-6,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The thesis' combined dynamics (eq. 3-76 to 3-78) with the palm at rest.
-
-    Returns ``(M~, C~ x_dot, N~)`` so that ``F~ = M~ xdd + C~ x_dot + N~``::
-
-        M~ = M_o + G J^-T M_g J^-1 G^T
-        C~ = C_o + G J^-T (C_g J^-1 G^T + M_g d/dt(J^-1 G^T))
-        N~ = N_o + G J^-T N_g
-
-    ``M_g``, ``C_g``, ``N_g`` are the finger blocks of Pinocchio's CRBA, Coriolis matrix and
-    gravity; ``d/dt(J^-1 G^T)`` is a central difference of step ``h`` [s] along the motion
-    (fingers with ``v``, object with ``x_dot``; contact points fixed on the phalanges). ``v``
-    should satisfy the grasping constraint ``J v_f = G^T x_dot``. A cross-check of
-    :meth:`ComputedTorque.compute`, not a control-loop routine.
-    """
-    fi = model.finger_idx
-    q = np.asarray(q, dtype=float)
-    v = np.asarray(v, dtype=float)
-    x = np.asarray(x, dtype=float)
-    x_dot = np.asarray(x_dot, dtype=float)
-
-    def a_matrix(qq: np.ndarray, xx: np.ndarray) -> tuple[np.ndarray, GraspKinematics]:
-        model.update(qq, v)
-        kin = grasp_kinematics(model, contacts, np.array([xx[0], 0.0, xx[1]]))
-        return np.linalg.solve(kin.J, kin.G.T), kin
-
-    a_plus, _ = a_matrix(q + h * v, x + h * x_dot)
-    a_minus, _ = a_matrix(q - h * v, x - h * x_dot)
-    a_dot = (a_plus - a_minus) / (2 * h)
-    a0, kin = a_matrix(q, x)
-    m_g = model.mass_matrix(q)[np.ix_(fi, fi)]
-    c_g = model.coriolis_matrix(q, v)[np.ix_(fi, fi)]
-    n_g = model.gravity(q)[fi]
-    gjt = kin.G @ np.linalg.inv(kin.J.T)
-    m_t = obj.mass_matrix + gjt @ m_g @ a0
-    c_t = gjt @ (c_g @ a0 + m_g @ a_dot)
-    n_t = object_dynamics(obj, np.zeros(3), model.gravity_world[2]) + gjt @ n_g
-    return m_t, c_t @ x_dot, n_t

@@ -68,7 +68,12 @@ _NAN3 = np.full(3, np.nan)
 
 
 class ObjectEstimator:
-    """Estimate the grasped object's pose and twist from a :class:`Measurement`."""
+    """Estimate the grasped object's pose and twist from a :class:`Measurement`.
+
+    :meth:`estimate` updates the hand model with the measured joints and reads from it, in
+    that one call, everything later stages need: the estimate's :class:`GraspKinematics`
+    carries the contact drifts too, so the computed-torque law given it reads nothing from
+    the model's cache."""
 
     def __init__(self, model: HandModel) -> None:
         self.model = model
@@ -81,13 +86,14 @@ class ObjectEstimator:
         model.update(meas.q, meas.v)
         pair = (contacts[0], contacts[1])
         e = np.empty
-        points, rotations, J, Jc, centre, G, Gp, pose, twist = (
-            e((2, 3)), e((2, 3, 3)), e((4, 4)), e((4, 2)), e(3), e((3, 4)), e((4, 3)), e(3), e(3))
+        points, rotations, J, Jc, drifts, centre, G, Gp, pose, twist = (
+            e((2, 3)), e((2, 3, 3)), e((4, 4)), e((4, 2)), e((2, 3)), e(3), e((3, 4)), e((4, 3)), e(3), e(3))
         radius, gqm = estimate_terms(
-            *model.contact_frame_data(pair), model.finger_column_table, model.carriage_idx, meas.v,
-            points, rotations, J, Jc, centre, G, Gp, pose, twist,
+            *model.contact_frame_data(pair), model.parent_frame_motions((pair[0].pad, pair[1].pad)),
+            model.finger_column_table, model.carriage_idx, meas.v,
+            points, rotations, J, Jc, drifts, centre, G, Gp, pose, twist,
         )
-        kin = GraspKinematics(pair, centre, points, rotations, G, J, Jc)._seed(Gp, gqm)
+        kin = GraspKinematics(pair, centre, points, rotations, G, J, Jc, drifts)._seed(Gp, gqm)
         return ObjectEstimate(True, pose, twist, radius, contacts, kin)
 
 

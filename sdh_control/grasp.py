@@ -1,42 +1,27 @@
-"""Screw-theory grasp model: contact frames, grasp matrix, friction cone, quality, force bounds.
+"""Grasp evaluation: friction cone, grasp quality, GQM%, force bounds (thesis 3-45, 4-1, 6-4).
 
-Thesis chapter 3 (eqs 3-14, 3-43 to 3-53, 3-81) and section 4-1 (eqs 4-3 to 4-5,
-4-12 to 4-14, 6-4); SPEC sections 4 and 5. Frames and signs follow docs/conventions.md:
+Thesis eq. 3-45 (friction cone), section 4-1 (eqs 4-3 to 4-5 quality, 4-12 to 4-14 force
+bounds) and eq. 6-4 (combined measure); SPEC section 5. Frames and signs follow
+docs/conventions.md: contact forces in contact coordinates, normal first; planar rows of
+``H`` are ``(x, z, rot about n_p = -y)`` (thesis ``H([1:2,6],:)``).
 
-- contact frame ``R_i``: columns (inward normal ``n``, in-plane tangent ``t = b x n``,
-  ``b = n_p = -y``), expressed in the object frame;
-- wrenches are ordered (force; moment) = ``(fx, fy, fz, mx, my, mz)``, twists (v; omega);
-- planar rows ``(x, z, rot about n_p = -y)`` = ``(fx, fz, -my)`` (thesis ``H([1:2,6],:)``);
-- planar contact forces per contact: ``(f_normal, f_tangent)``.
-
-Contact ``i`` with pose ``(R_i, p_i)`` in the object frame maps its contact force
-``f_i`` (contact coordinates, point contact with friction ``B_i = [I3; 0]``) to the object
-wrench ``F_oi = G_i f_i`` with ``G_i = [R_i; hat(p_i) R_i]``: the first three columns of
-the dual action (wrench transform) of the SE(3) element ``(R_i, p_i)``.
+The grasp model itself (contact frames, ``J_h``, ``G``, ``G^+``, ``H``, the internal force) is
+:mod:`sdh_control.planar_kernels`: written once there, compiled, and what the control loop
+runs. The general 3-D forms of chapter 3 (``G_i = [R_i; hat(p_i) R_i] B_i`` as a 6 x 3k
+matrix, ``H`` by an SVD pseudo-inverse) are test oracles (``tests/oracles.py``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
 
 import numba
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
-    "PLANE_NORMAL",
-    "PLANAR_ROWS",
-    "contact_rotation",
-    "grasp_matrix",
-    "planar_wrench_rows",
-    "planar_contact_columns",
-    "planar_contact_rows",
-    "planar_grasp_matrix",
     "in_friction_cone",
-    "hand_object_jacobian",
     "GraspQuality",
     "grasp_quality",
     "isotropy_3",
@@ -45,26 +30,8 @@ __all__ = [
     "gqm_percent_comb",
     "ForceBounds",
     "force_bounds",
-    "internal_force",
     "internal_force_in_null_space",
 ]
-
-PLANE_NORMAL: NDArray[np.float64] = np.array([0.0, -1.0, 0.0])
-"""Plane normal ``n_p = -y`` (out of the page); positive planar rotations are about it."""
-
-PLANAR_ROWS: NDArray[np.float64] = np.array(
-    [
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, -1.0, 0.0],
-    ]
-)
-"""(3, 6) selection: a 6-wrench ``(fx, fy, fz, mx, my, mz)`` -> planar ``(fx, fz, -my)``.
-
-The same matrix maps a twist ``(v; omega)`` to ``(vx, vz, omega about -y)``.
-"""
-
-_ROT_TOL = 1e-6
 
 
 def _as_finite(x: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -89,127 +56,6 @@ def _check_positive(value: float, name: str, allow_zero: bool = False) -> float:
         kind = "non-negative" if allow_zero else "positive"
         raise ValueError(f"{name} must be {kind} and finite, got {value!r}")
     return v
-
-
-# --------------------------------------------------------------------------- contact frames
-
-
-def contact_rotation(
-    normal: ArrayLike, plane_normal: ArrayLike = (0.0, -1.0, 0.0), tol: float = 1e-6
-) -> NDArray[np.float64]:
-    """Contact frame rotation for a planar contact.
-
-    Parameters
-    ----------
-    normal : (3,) inward contact normal in the object frame (pushing into the object);
-        must be unit length and orthogonal to ``plane_normal`` within ``tol``.
-    plane_normal : (3,) unit plane normal ``b`` (default ``n_p = -y``).
-    tol : tolerance on the unit-norm and in-plane checks.
-
-    Returns
-    -------
-    (3, 3) rotation with columns ``(n, t = b x n, b)``. For ``n = +x``: ``t = +z``;
-    for ``n = -x``: ``t = -z``.
-    """
-    n = _as_finite(normal, "normal").reshape(-1)
-    b = _as_finite(plane_normal, "plane_normal").reshape(-1)
-    if n.shape != (3,):
-        raise ValueError(f"normal must have 3 components, got shape {n.shape}")
-    if b.shape != (3,):
-        raise ValueError(f"plane_normal must have 3 components, got shape {b.shape}")
-    if abs(np.linalg.norm(b) - 1.0) > tol:
-        raise ValueError(f"plane_normal must be a unit vector, got norm {np.linalg.norm(b)}")
-    if abs(np.linalg.norm(n) - 1.0) > tol:
-        raise ValueError(f"normal must be a unit vector, got norm {np.linalg.norm(n)}")
-    if abs(float(n @ b)) > tol:
-        raise ValueError(f"normal must lie in the plane (normal . plane_normal = {n @ b})")
-    b = b / np.linalg.norm(b)
-    n = n - (n @ b) * b
-    n = n / np.linalg.norm(n)
-    t = np.cross(b, n)
-    return np.column_stack((n, t, b))
-
-
-# --------------------------------------------------------------------------- grasp matrix
-
-
-def grasp_matrix(positions: ArrayLike, rotations: ArrayLike) -> NDArray[np.float64]:
-    """Grasp matrix ``G = [G_1 ... G_k]`` for point contacts with friction (eqs 3-46 to 3-50).
-
-    Parameters
-    ----------
-    positions : (k, 3) contact positions in the object frame [m].
-    rotations : (k, 3, 3) contact frame rotations in the object frame (first column =
-        inward normal), proper rotations within 1e-6.
-
-    Returns
-    -------
-    (6, 3k) ``G`` with ``G_i = [R_i; hat(p_i) R_i]``; ``F_o = G f`` with ``F_o`` ordered
-    (force [N]; moment [N m]) and ``f`` the stacked contact-frame forces [N].
-    """
-    p = _as_finite(positions, "positions")
-    R = _as_finite(rotations, "rotations")
-    if p.ndim == 1:
-        p = p.reshape(1, -1)
-    if R.ndim == 2:
-        R = R.reshape(1, *R.shape)
-    if p.ndim != 2 or p.shape[1] != 3:
-        raise ValueError(f"positions must have shape (k, 3), got {p.shape}")
-    if R.ndim != 3 or R.shape[1:] != (3, 3):
-        raise ValueError(f"rotations must have shape (k, 3, 3), got {R.shape}")
-    if R.shape[0] != p.shape[0]:
-        raise ValueError(
-            f"rotations ({R.shape[0]}) and positions ({p.shape[0]}) must count the same contacts"
-        )
-    k = p.shape[0]
-    G = np.empty((6, 3 * k))
-    for i in range(k):
-        Ri = R[i]
-        if not np.allclose(Ri.T @ Ri, np.eye(3), atol=_ROT_TOL) or np.linalg.det(Ri) < 0.0:
-            raise ValueError(f"rotations[{i}] must be a proper rotation matrix")
-        # Dual action of (R_i, p_i) on a wrench in contact coordinates, times B_i = [I3; 0].
-        G[:, 3 * i : 3 * i + 3] = pin.SE3(Ri, p[i]).toDualActionMatrix()[:, :3]
-    return G
-
-
-def planar_wrench_rows(G_or_H: ArrayLike) -> NDArray[np.float64]:
-    """Planar rows ``(fx, fz, -my)`` of a 6-row matrix or 6-vector (``PLANAR_ROWS @ X``)."""
-    X = _as_finite(G_or_H, "G_or_H")
-    if X.shape[0] != 6:
-        raise ValueError(f"G_or_H must have 6 rows (wrench/twist space), got shape {X.shape}")
-    return PLANAR_ROWS @ X
-
-
-def _planar_contact_index(n3: int, name: str) -> NDArray[np.intp]:
-    if n3 % 3 != 0:
-        raise ValueError(f"{name} must have 3 entries per contact, got {n3}")
-    k = n3 // 3
-    return (3 * np.arange(k)[:, None] + np.array([0, 1])[None, :]).reshape(-1)
-
-
-def planar_contact_columns(M: ArrayLike) -> NDArray[np.float64]:
-    """Columns (normal, tangent) of each contact of a (rows, 3k) matrix such as G -> (rows, 2k)."""
-    X = _as_finite(M, "M")
-    if X.ndim != 2:
-        raise ValueError(f"M must be 2-D, got shape {X.shape}")
-    return X[:, _planar_contact_index(X.shape[1], "M columns")]
-
-
-def planar_contact_rows(M: ArrayLike) -> NDArray[np.float64]:
-    """Rows (normal, tangent) of each contact of a (3k, n) matrix such as J_h -> (2k, n).
-
-    Also takes a stacked contact-force vector (3k,) -> (2k,).
-    """
-    X = _as_finite(M, "M")
-    if X.ndim not in (1, 2):
-        raise ValueError(f"M must be 1-D or 2-D, got shape {X.shape}")
-    return X[_planar_contact_index(X.shape[0], "M rows")]
-
-
-def planar_grasp_matrix(positions: ArrayLike, rotations: ArrayLike) -> NDArray[np.float64]:
-    """Planar grasp matrix (3, 2k): rows ``(fx, fz, rot about -y)``, columns (normal, tangent)
-    per contact; see :func:`grasp_matrix` for the arguments."""
-    return planar_wrench_rows(planar_contact_columns(grasp_matrix(positions, rotations)))
 
 
 # --------------------------------------------------------------------------- friction cone
@@ -238,33 +84,6 @@ def in_friction_cone(f: ArrayLike, mu: float, tol: float = 1e-9) -> bool | NDArr
     ft = np.linalg.norm(F[..., 1:], axis=-1)
     inside = (fn >= -tol_v) & (ft <= mu_v * fn + tol_v)
     return bool(inside) if F.ndim == 1 else inside
-
-
-# --------------------------------------------------------------------------- hand-object Jacobian
-
-
-def hand_object_jacobian(G: ArrayLike, J_h: ArrayLike, rcond: float = 1e-12) -> NDArray[np.float64]:
-    """Hand-object Jacobian ``H = (G^+)^T J_h`` (eq. 3-14).
-
-    Parameters
-    ----------
-    G : (d, m) grasp matrix, full (6, 3k) or planar (3, 2k).
-    J_h : (m, n) hand Jacobian in contact coordinates [m] (rows matching G's columns).
-    rcond : relative cut-off for small singular values in the pseudo-inverse.
-
-    Returns
-    -------
-    (d, n) ``H``, with ``zeta = H theta_dot`` and ``tau = H^T F_o``.
-    """
-    Gm = _as_finite(G, "G")
-    Jm = _as_finite(J_h, "J_h")
-    if Gm.ndim != 2 or Jm.ndim != 2:
-        raise ValueError(f"G and J_h must be 2-D, got shapes {Gm.shape} and {Jm.shape}")
-    if Gm.shape[1] != Jm.shape[0]:
-        raise ValueError(
-            f"J_h must have one row per column of G: G is {Gm.shape}, J_h is {Jm.shape}"
-        )
-    return np.linalg.pinv(Gm, rcond=rcond).T @ Jm
 
 
 # --------------------------------------------------------------------------- grasp quality
@@ -305,33 +124,38 @@ class GraspQuality:
 
 
 def grasp_quality(H_planar: ArrayLike) -> GraspQuality:
-    """Grasp quality of H (use the planar rows ``(x, z, rot)``, shape (3, n), in the plane).
+    """Grasp quality Q1, Q2, Q3 (eqs 4-3 to 4-5) of the planar hand-object Jacobian.
 
-    A zero H gives ``q2 = 0`` (degenerate grasp).
+    ``H_planar``: (3, n), the planar rows ``(x, z, rot)`` of H (thesis ``H([1:2,6],:)``).
+    Q1 = sigma_min (eq. 4-3) and Q3 = sqrt(det(H H^T)) = the product of the singular values
+    (eq. 4-5) come from the SVD here; Q2 (eq. 4-4) is :func:`isotropy_3`, the one
+    implementation the control loop also runs (it equals ``q1 / singular_values[0]`` within
+    its stated error). A zero H gives ``q2 = 0`` (degenerate grasp).
     """
     H = _as_finite(H_planar, "H_planar")
-    if H.ndim != 2:
-        raise ValueError(f"H_planar must be 2-D, got shape {H.shape}")
+    if H.ndim != 2 or H.shape[0] != 3:
+        raise ValueError(f"H_planar must be 2-D with the 3 planar rows (x, z, rot), got shape {H.shape}")
     d, n = H.shape
     s = np.linalg.svd(H, compute_uv=False)
     if d > n:
         s = np.concatenate((s, np.zeros(d - n)))
-    s_max, s_min = float(s[0]), float(s[-1])
-    q2 = min(s_min / s_max, 1.0) if s_max > 0.0 else 0.0
     return GraspQuality(
-        q1=s_min, q2=q2, q3=float(np.prod(s)), singular_values=tuple(float(v) for v in s)
+        q1=float(s[-1]), q2=min(isotropy_3(H), 1.0), q3=float(np.prod(s)), singular_values=tuple(float(v) for v in s)
     )
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def isotropy_3(H: NDArray[np.float64]) -> float:
-    """Q2 = sigma_min / sigma_max of a 3 x n matrix, from the eigenvalues of the symmetric
-    3 x 3 ``H H^T`` in closed form (Smith's trigonometric method); a fast path for the control
-    loop (compiled), equal to :func:`grasp_quality`'s ``q2`` to 1e-6 absolute and its square
-    to 1e-7 (tested). Generic H agree to about 1e-11; a rank-deficient H (e.g. both contacts
-    on proximal pads) gives up to about 6e-8 instead of 0; two equal smallest singular values
-    cost half the digits (up to about 3e-7 on Q2, 8e-9 on Q2^2).
-    No input checks."""
+    """Grasp isotropy index Q2 = sigma_min(H) / sigma_max(H) (eq. 4-4, the GQM) of a 3 x n
+    matrix: the square root of the ratio of the smallest to the largest eigenvalue of the
+    symmetric 3 x 3 ``A = H H^T``, found in closed form (Smith's trigonometric method:
+    ``q = tr(A) / 3``, ``p = sqrt(|A - q I|_F^2 / 6)``, ``r = det((A - q I) / p) / 2``,
+    ``lambda = q + 2 p cos(acos(r) / 3 + 2 pi k / 3)``). Compiled: the control loop
+    evaluates it every tick. Equal to the SVD ratio (the oracle in ``tests/oracles.py``) to
+    1e-6 absolute and its square to 1e-7 (tested). Generic H agree to about 1e-11; a
+    rank-deficient H (e.g. both contacts on proximal pads) gives up to about 6e-8 instead of
+    0; two equal smallest singular values cost half the digits (up to about 3e-7 on Q2, 8e-9
+    on Q2^2). No input checks."""
     a = np.zeros((3, 3))
     for r in range(3):
         for c in range(r, 3):
@@ -494,36 +318,6 @@ def force_bounds(
 
 
 # --------------------------------------------------------------------------- internal force
-
-
-def internal_force(normals: ArrayLike | Sequence[Sequence[float]], fn_total: float) -> NDArray[np.float64]:
-    """Gripping (internal) contact force vector ``f_int`` in contact coordinates [N].
-
-    Each of the k contacts pushes ``fn_total / k`` along its own inward normal (the first
-    contact-frame axis); tangential components are zero. For two fingers, fn/2 each.
-
-    Parameters
-    ----------
-    normals : (k, 2) planar (x, z) or (k, 3) inward normals; their number and dimension
-        select the output layout (planar: (normal, tangent) per contact; 3-D: 3 per contact).
-        They must be non-zero and finite.
-    fn_total : gripping force f_n = sum of the normal forces [N], non-negative.
-
-    Returns
-    -------
-    (2k,) or (3k,) ``f_int``. It lies in the null space of G when the contacts are antipodal
-    (see :func:`internal_force_in_null_space`).
-    """
-    N = _as_finite(normals, "normals")
-    if N.ndim != 2 or N.shape[1] not in (2, 3):
-        raise ValueError(f"normals must have shape (k, 2) or (k, 3), got {N.shape}")
-    if np.any(np.linalg.norm(N, axis=1) == 0.0):
-        raise ValueError("normals must be non-zero")
-    fn = _check_positive(fn_total, "fn_total", allow_zero=True)
-    k, dim = N.shape
-    f = np.zeros((k, dim))
-    f[:, 0] = fn / k
-    return f.reshape(-1)
 
 
 def internal_force_in_null_space(G: ArrayLike, f_int: ArrayLike, tol: float = 1e-9) -> bool:

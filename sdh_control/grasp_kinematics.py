@@ -8,7 +8,10 @@ the object's estimated centre, its axes are world-aligned, and planar quantities
 ordering ``(x, z, rot)`` with ``rot`` about the plane normal ``-y`` (docs/conventions.md).
 
 All matrices are in contact-frame components (normal first, then tangent), as in the thesis'
-Appendix D, with the finger joints as columns.
+Appendix D, with the finger joints as columns. The arithmetic is that of
+:mod:`sdh_control.planar_kernels` (each equation written once there); this module holds the
+result, with everything the later stages of a control tick need (the contact drifts
+included), so that none of them reads the hand model's cache again.
 """
 
 from __future__ import annotations
@@ -20,7 +23,13 @@ import numpy as np
 
 from sdh_control.grasp import GraspQuality, grasp_quality, isotropy_3
 from sdh_control.model import HandModel, PadPoint
-from sdh_control.planar_kernels import contact_kinematics, grasp_pinv, planar_grasp_matrix_fast
+from sdh_control.planar_kernels import (
+    contact_kinematics,
+    grasp_pinv,
+    hand_object_jacobian,
+    planar_grasp_matrix,
+    point_drifts,
+)
 
 __all__ = ["GraspKinematics", "grasp_kinematics", "perp"]
 
@@ -41,9 +50,14 @@ class GraspKinematics:
     object_position: object frame origin in the world [m] (3,).
     points: contact points in the world [m] (2, 3).
     rotations: contact frame rotations in the world, first column the inward normal (2, 3, 3).
-    G: planar grasp matrix (3 x 4), rows (x, z, rot), columns (n1, t1, n2, t2).
-    J: planar hand Jacobian (4 x 4) in contact frames, columns the finger joints.
+    G: planar grasp matrix (3 x 4), rows (x, z, rot), columns (n1, t1, n2, t2) (eq. 3-50,
+        :func:`~sdh_control.planar_kernels.planar_grasp_matrix`).
+    J: planar hand Jacobian (4 x 4) in contact frames, columns the finger joints (eq. 3-42,
+        :func:`~sdh_control.planar_kernels.contact_kinematics`).
     J_carriage: contact-point velocity per carriage velocity (4 x 2), contact frames.
+    drifts: ``Jdot v`` of each contact's finger material point [m/s^2] (2, 3), world axes,
+        for the joint velocities the kinematics were computed with
+        (:func:`~sdh_control.planar_kernels.point_drifts`).
     """
 
     contacts: tuple[PadPoint, PadPoint]
@@ -53,6 +67,7 @@ class GraspKinematics:
     G: np.ndarray
     J: np.ndarray
     J_carriage: np.ndarray
+    drifts: np.ndarray
 
     @cached_property
     def G_pinv(self) -> np.ndarray:
@@ -69,15 +84,17 @@ class GraspKinematics:
 
     @cached_property
     def H(self) -> np.ndarray:
-        """Planar hand-object Jacobian ``H = (G^+)^T J_h`` (3 x 4), eq. 3-14."""
-        return self.G_pinv.T @ self.J
+        """Planar hand-object Jacobian ``H = (G^+)^T J_h`` (3 x 4), eq. 3-14
+        (:func:`~sdh_control.planar_kernels.hand_object_jacobian`)."""
+        return hand_object_jacobian(self.G_pinv, self.J)
 
     def quality(self) -> GraspQuality:
-        """Q1, Q2 (the GQM), Q3 of the grasp (thesis 4-1-1)."""
+        """Q1, Q2 (the GQM), Q3 of the grasp (thesis 4-1-1, eqs 4-3 to 4-5)."""
         return grasp_quality(self.H)
 
     def gqm(self) -> float:
-        """The GQM (Q2) alone, by the closed-form fast path (same value as ``quality().q2``)."""
+        """The GQM (Q2, eq. 4-4) alone (:func:`~sdh_control.grasp.isotropy_3`, the value of
+        ``quality().q2``)."""
         cached = self.__dict__.get("_gqm")
         return isotropy_3(self.H) if cached is None else cached
 
@@ -91,7 +108,8 @@ class GraspKinematics:
         pos = np.asarray(object_position, dtype=float)
         return GraspKinematics(
             contacts=self.contacts, object_position=pos, points=self.points, rotations=self.rotations,
-            G=planar_grasp_matrix_fast(self.points - pos, self.rotations), J=self.J, J_carriage=self.J_carriage,
+            G=planar_grasp_matrix(self.points - pos, self.rotations), J=self.J, J_carriage=self.J_carriage,
+            drifts=self.drifts,
         )
 
     def grip_width(self) -> float:
@@ -104,11 +122,13 @@ def grasp_kinematics(
     contacts: tuple[PadPoint, PadPoint],
     object_position: np.ndarray | None = None,
 ) -> GraspKinematics:
-    """Grasp kinematics for the configuration of the last ``model.update(q, v)``.
+    """Grasp kinematics for the configuration of the last ``model.update(q, v)``, read from
+    the model's Pinocchio data in this call (nothing is left for later stages to read there).
 
     Parameters
     ----------
-    model: the hand model, already updated with the measured joints.
+    model: the hand model, already updated with the measured joints (``v`` included: the
+        contact drifts depend on it).
     contacts: the contact on finger 1 and on finger 2 (pad points, e.g. the pads' COPs).
     object_position: object frame origin [m]; default the midpoint of the two contacts (the
         thesis' choice, Fig. 3-6), which is also what the estimator uses for a gripped item.
@@ -117,10 +137,11 @@ def grasp_kinematics(
         raise ValueError("contacts must be (a finger-1 pad point, a finger-2 pad point)")
     inputs = model.contact_frame_data(contacts)
     points, rotations, J, Jc = contact_kinematics(*inputs, model.finger_column_table, model.carriage_idx)
+    drifts = point_drifts(model.parent_frame_motions((contacts[0].pad, contacts[1].pad)), points)
     if object_position is None:
         object_position = 0.5 * (points[0] + points[1])
     object_position = np.asarray(object_position, dtype=float)
-    G = planar_grasp_matrix_fast(points - object_position, rotations)
+    G = planar_grasp_matrix(points - object_position, rotations)
     return GraspKinematics(
         contacts=contacts,
         object_position=object_position,
@@ -129,4 +150,5 @@ def grasp_kinematics(
         G=G,
         J=J,
         J_carriage=Jc,
+        drifts=drifts,
     )

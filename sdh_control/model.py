@@ -2,9 +2,12 @@
 
 ``HandModel`` wraps a ``pinocchio.Model`` built from the shipped URDF (``sdh_control.urdf``)
 and gives the quantities the controllers need, by joint and frame *name*: pad placements,
-the hand Jacobian at an arbitrary point of a pad (the contact point follows the centre of
-pressure, so it is not a fixed frame), the mass matrix, nonlinear effects, gravity, the
-Coriolis matrix and RNEA, which sees the carriage (palm) acceleration.
+the phalanx frames' Jacobians and motions under any two pad points (in one pass, from which
+:func:`sdh_control.planar_kernels.contact_kinematics` and
+:func:`~sdh_control.planar_kernels.point_drifts` form the hand Jacobian and its drift at the
+contact, which follows the centre of pressure and so is not a fixed frame), the mass matrix,
+nonlinear effects, gravity, the Coriolis matrix and RNEA, which sees the carriage (palm)
+acceleration.
 
 Conventions (docs/conventions.md): ``q = [carriage_x, carriage_z, f1_proximal, f1_distal,
 f2_proximal, f2_distal]``; finger angles positive closing; world z up; pad frames with x the
@@ -12,7 +15,10 @@ inward pad normal and y along the phalanx towards the tip.
 
 Usage pattern: call :meth:`HandModel.update` once per control step with the measured
 ``q, v``; the kinematic queries (placements, Jacobians, drifts) then read the cached data.
-The dynamics methods take ``q`` (and ``v``) explicitly.
+The dynamics methods take ``q`` (and ``v``) explicitly. Only the stage that calls
+:meth:`HandModel.update` reads the kinematic queries (the estimator, or
+:func:`sdh_control.grasp_kinematics.grasp_kinematics` right after an update); what it reads
+travels on as arguments.
 """
 
 from __future__ import annotations
@@ -36,7 +42,6 @@ __all__ = [
     "FingerGeometry",
     "HandModel",
     "default_urdf_path",
-    "cross3",
 ]
 
 CARRIAGE_JOINTS: tuple[str, ...] = ("carriage_x", "carriage_z")
@@ -49,13 +54,6 @@ PAD_FRAMES: tuple[str, ...] = (
 )
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (``np.cross`` costs ~40 us on tiny arrays; this ~1 us)."""
-    a0, a1, a2 = a.tolist() if isinstance(a, np.ndarray) else a
-    b0, b1, b2 = b.tolist() if isinstance(b, np.ndarray) else b
-    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
 
 
 def default_urdf_path() -> Path:
@@ -290,30 +288,12 @@ class HandModel:
         """Inward pad normal (the pad frame's x axis) in the world (after :meth:`update`)."""
         return self.placement(pad).rotation[:, 0].copy()
 
-    def point_jacobian(self, pad: str, point_world: np.ndarray) -> np.ndarray:
-        """Linear-velocity Jacobian (3 x nv, world axes) of the material point of the pad's
-        phalanx that is at ``point_world`` [m] now: ``v_point = J v``."""
-        jac, origin = self.parent_frame_jacobian(pad)
-        r = np.asarray(point_world, dtype=float) - origin
-        return jac[:3] - pin.skew(r) @ jac[3:]
-
-    def parent_frame_jacobian(self, pad: str) -> tuple[np.ndarray, np.ndarray]:
-        """6 x nv world-aligned Jacobian (linear rows first) of the frame of the pad's phalanx,
-        and that frame's world position [m] (after :meth:`update`)."""
-        fid = self._pad_parent_frame[pad]
-        return pin.getFrameJacobian(self.model, self.data, fid, _LWA), self._parent_oMf[pad].translation.copy()
-
-    def parent_frame_motion(self, pad: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """World position [m], linear and angular velocity [m/s, rad/s] and the zero-joint-
-        acceleration (linear, angular) acceleration of the frame of the pad's phalanx, world
-        aligned, spatial convention (after :meth:`update` with ``v``); see :meth:`point_drift`."""
-        return tuple(self.parent_frame_motions((pad,))[0])
-
     def contact_frame_data(self, points: tuple[PadPoint, PadPoint]) -> tuple[np.ndarray, ...]:
         """For two pad points, in one pass (after :meth:`update`): the pad frames' world
         rotations (2, 3, 3) and positions (2, 3) [m], the points in their pad frames (2, 3)
         [m], and the phalanx frames' world-aligned Jacobians (2, 6, nv) and positions (2, 3)
-        [m] (as :meth:`placement`, :attr:`PadPoint.local` and :meth:`parent_frame_jacobian`)."""
+        [m] (as :meth:`placement`, :attr:`PadPoint.local` and the phalanx frame's
+        ``pinocchio.getFrameJacobian``)."""
         pad_rot = np.empty((2, 3, 3))
         pad_pos = np.empty((2, 3))
         local = np.empty((2, 3))
@@ -331,9 +311,10 @@ class HandModel:
         return pad_rot, pad_pos, local, parent_jac, parent_pos
 
     def parent_frame_motions(self, pads: Sequence[str]) -> np.ndarray:
-        """:meth:`parent_frame_motion` of several pads' phalanx frames as one array
-        (n, 5, 3): position, linear and angular velocity, linear and angular drift
-        acceleration (after :meth:`update` with ``v``)."""
+        """Motion of several pads' phalanx frames as one array (n, 5, 3): world position [m],
+        linear and angular velocity [m/s, rad/s] and the zero-joint-acceleration (linear,
+        angular) acceleration, world aligned, spatial convention (after :meth:`update` with
+        ``v``); the input of :func:`sdh_control.planar_kernels.point_drifts`."""
         model, data = self.model, self.data
         out = np.empty((len(pads), 5, 3))
         flat = out.reshape(len(pads), 15)  # a view: rows of (position, v, w, a, alpha)
@@ -343,18 +324,6 @@ class HandModel:
             flat[i, 3:9] = pin.getFrameVelocity(model, data, fid, _LWA).vector
             flat[i, 9:15] = pin.getFrameAcceleration(model, data, fid, _LWA).vector
         return out
-
-    def point_velocity(self, pad: str, point_world: np.ndarray) -> np.ndarray:
-        """World velocity [m/s] of that material point (after :meth:`update` with ``v``)."""
-        return self.point_jacobian(pad, point_world) @ self._v
-
-    def point_drift(self, pad: str, point_world: np.ndarray) -> np.ndarray:
-        """Classical acceleration [m/s^2] of the material point for zero joint acceleration,
-        i.e. ``Jdot v`` (after :meth:`update` with ``v``)."""
-        origin, v_lin, w, a_lin, alpha = self.parent_frame_motion(pad)
-        r = np.asarray(point_world, dtype=float) - origin
-        v_point = v_lin + cross3(w, r)
-        return a_lin + cross3(alpha, r) + cross3(w, v_point)
 
     # -------------------------------------------------------------- dynamics
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:

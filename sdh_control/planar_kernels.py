@@ -1,14 +1,22 @@
-"""Compiled (numba) fixed-size linear algebra of the planar two-finger grasp.
+"""The planar two-finger grasp model, compiled (numba): the one implementation of its equations.
 
 The control loop evaluates the same few 2x2, 3x3 and 4x4 products every tick; in numpy each
 costs a microsecond or more of call overhead, which made the controller several times slower
-than the physics step. These kernels do the arithmetic of :mod:`sdh_control.grasp_kinematics`
-and :mod:`sdh_control.computed_torque` in explicit loops, compiled once and cached on disk.
+than the physics step. So the thesis' grasp equations for the planar two-finger hand are
+written here once, as explicit array loops with the equation beside them, compiled once and
+cached on disk, and these functions are what runs: the hand Jacobian ``J_h`` and the contact
+frames (:func:`contact_kinematics`, eq. 3-33), the drift ``Jdot v`` (:func:`point_drifts`), the
+grasp matrix (:func:`planar_grasp_matrix`, eq. 3-43, 3-46 to 3-50), its pseudo-inverse
+(:func:`grasp_pinv`), the hand-object Jacobian (:func:`hand_object_jacobian`, eq. 3-14), the
+time derivative of the grasping constraint (:func:`finger_accelerations`, eq. 3-60), the pose
+law (:func:`pose_control_accelerations`, eq. 4-21), the internal force (:func:`grip_internal`,
+eq. 4-22) and the torque side of computed torque (:func:`computed_torque_terms`, eq. 4-22).
 They take plain arrays (Pinocchio's placements and Jacobians, the contact frames) and return
-plain arrays; the modules above keep the meaning, the checks and the result types of their
-own functions (``sphere_centre`` and ``isotropy_3`` are these compiled functions themselves:
-they take arrays), and the tests check these kernels against numpy and Pinocchio
-(``tests/test_planar_kernels.py``).
+plain arrays; :mod:`sdh_control.grasp_kinematics`, :mod:`sdh_control.estimation` and
+:mod:`sdh_control.computed_torque` give them meaning, checks and result types. The general
+3-D forms of the thesis (the 6 x 3k grasp matrix, pseudo-inverses by SVD, point Jacobians
+from Pinocchio) live in ``tests/oracles.py``, against which ``tests/test_planar_kernels.py``
+and ``tests/test_grasp.py`` check these kernels.
 
 Shapes: two contacts (finger 1, finger 2); world axes (x, y, z) with the plane x-z; contact
 frame columns (normal, tangent, binormal); the hand Jacobian ``J`` (4 x 4) is block diagonal,
@@ -27,8 +35,10 @@ from sdh_control.grasp import isotropy_3
 
 __all__ = [
     "contact_kinematics",
-    "planar_grasp_matrix_fast",
+    "planar_grasp_matrix",
     "grasp_pinv",
+    "hand_object_jacobian",
+    "wrap_angle",
     "solve_block_diagonal",
     "point_drifts",
     "finger_accelerations",
@@ -59,7 +69,13 @@ def _mv(A, x):
 
 @numba.njit(**_JIT)
 def contact_kinematics(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carriage):
-    """Contact points, contact frames and the planar hand Jacobians of two pad points.
+    """Contact points (eq. 3-28), contact frames and the planar hand Jacobian ``J_h``
+    (eq. 3-7 to 3-9, 3-33: ``v_contact = J_h theta_dot``, ``T = J_h^T f``) of two pad points.
+
+    Each contact point is the material point of its phalanx under the pad point ``local``;
+    its velocity is the phalanx frame's ``v + w x r`` (``r`` from the frame origin to the
+    point), projected on the contact frame's (normal, tangent) rows. ``J_h`` is block
+    diagonal (eq. 3-42): one 2 x 2 block per finger.
 
     Parameters
     ----------
@@ -116,10 +132,13 @@ def contact_kinematics(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, ca
 
 
 @numba.njit(**_JIT)
-def planar_grasp_matrix_fast(positions, rotations):
-    """Planar grasp matrix (3 x 2k), rows (x, z, rot), of contacts at ``positions`` (k, 3)
-    relative to the object origin with frames ``rotations`` (k, 3, 3); the same as
-    :func:`sdh_control.grasp.planar_grasp_matrix`, without input checks."""
+def planar_grasp_matrix(positions, rotations):
+    """Grasp matrix ``G = [G_1 ... G_k]``, ``G_i = [R_i; hat(p_i) R_i] B_i`` (eq. 3-43,
+    3-46 to 3-50), planar: rows (x, z, rot about -y), columns (normal, tangent) per contact
+    (3 x 2k), so ``F_o = G f``. Contacts at ``positions`` (k, 3) [m] relative to the object
+    origin, frames ``rotations`` (k, 3, 3) (columns: normal, tangent, binormal). Per column
+    ``d`` (the contact axis in the world): force rows ``(d_x, d_z)``, moment row
+    ``(p x d) . (-y) = p_x d_z - p_z d_x``. No input checks."""
     k = positions.shape[0]
     g = np.empty((3, 2 * k))
     for i in range(k):
@@ -174,6 +193,26 @@ def grasp_pinv(G):
 
 
 @numba.njit(**_JIT)
+def hand_object_jacobian(G_pinv, J):
+    """Hand-object Jacobian ``H = (G^+)^T J_h`` (eq. 3-14), (3 x 4) from ``G^+`` (4 x 3,
+    :func:`grasp_pinv`) and ``J_h`` (4 x 4): ``H[r, c] = sum_k G^+[k, r] J_h[k, c]``."""
+    H = np.zeros((3, J.shape[1]))
+    for r in range(3):
+        for c in range(J.shape[1]):
+            acc = 0.0
+            for k in range(J.shape[0]):
+                acc += G_pinv[k, r] * J[k, c]
+            H[r, c] = acc
+    return H
+
+
+@numba.njit(**_JIT)
+def wrap_angle(a):
+    """Angle ``a`` [rad] wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit(**_JIT)
 def solve_block_diagonal(A, b, transpose):
     """Solve ``A x = b`` (or ``A^T x = b``) for a 4 x 4 matrix made of two 2 x 2 diagonal
     blocks (the planar two-finger hand Jacobian), by Cramer's rule per block, as
@@ -210,11 +249,13 @@ def _cross(a, b):
 
 @numba.njit(**_JIT)
 def point_drifts(motion, points):
-    """Classical acceleration at zero joint acceleration (``Jdot v``) [m/s^2] (2, 3) of the
-    finger material point at each of ``points`` (2, 3), from its phalanx frame's ``motion``
-    (2, 5, 3): world position, linear and angular velocity, and Pinocchio's spatial (linear,
-    angular) drift acceleration, world aligned (:meth:`HandModel.parent_frame_motion`):
-    ``a + alpha x r + w x (v + w x r)``, ``r`` from the frame origin to the point."""
+    """Drift term ``Jdot_h theta_dot`` of the hand Jacobian (the part of the contact
+    acceleration at zero joint acceleration that the derivative of eq. 3-60 needs): the
+    classical acceleration [m/s^2] (2, 3) of the finger material point at each of ``points``
+    (2, 3), from its phalanx frame's ``motion`` (2, 5, 3): world position, linear and angular
+    velocity, and Pinocchio's spatial (linear, angular) drift acceleration, world aligned
+    (:meth:`HandModel.parent_frame_motions`): ``a + alpha x r + w x (v + w x r)``, ``r`` from
+    the frame origin to the point."""
     out = np.empty((2, 3))
     for i in range(2):
         r = points[i] - motion[i, 0]
@@ -225,16 +266,16 @@ def point_drifts(motion, points):
 
 
 @numba.njit(**_JIT)
-def finger_accelerations(points, rotations, object_position, motion, acc_cmd, omega, J, Jc, carriage_acc):
+def finger_accelerations(points, rotations, object_position, drift, acc_cmd, omega, J, Jc, carriage_acc):
     """Finger joint accelerations (4,) that make each contact point accelerate with the
-    object's material point there (time derivative of the grasping constraint, eq. 3-60):
+    object's material point there (time derivative of the grasping constraint
+    ``J_h theta_dot = G^T zeta``, eq. 3-60):
     ``J qdd = R^T (a_o + alpha perp(r) - omega^2 r - drift) - J_carriage a_c`` in contact
-    rows; ``drift`` is each finger point's acceleration at zero joint acceleration
-    (:func:`point_drifts` of the phalanx frames' ``motion``), ``acc_cmd`` the object's
-    (x, z, rot) acceleration, ``omega`` its rate [rad/s]."""
+    rows; ``drift`` (2, 3) is each finger point's acceleration at zero joint acceleration
+    (:func:`point_drifts`), ``acc_cmd`` the object's (x, z, rot) acceleration, ``omega`` its
+    rate [rad/s]."""
     rhs = np.empty(4)
     w2 = omega * omega
-    drift = point_drifts(motion, points)
     for i in range(2):
         rx = points[i, 0] - object_position[0]
         rz = points[i, 2] - object_position[2]
@@ -250,27 +291,35 @@ def finger_accelerations(points, rotations, object_position, motion, acc_cmd, om
 
 @numba.njit(**_JIT)
 def pose_control_accelerations(
-    x, x_dot, x_d, x_dot_d, x_ddot_d, kp, kd, points, rotations, object_position, motion, omega, J, Jc,
+    x, x_dot, x_d, x_dot_d, x_ddot_d, kp, kd, points, rotations, object_position, drift, omega, J, Jc,
     carriage_acc, err_out, acc_out, qdd_out,
 ):
     """The object-pose law's acceleration and the finger accelerations that realise it.
 
     ``e = x - x_d`` (angle wrapped to [-pi, pi)), ``acc = xdd_d - Kd (x_dot - x_dot_d) - Kp e``
-    (eq. 4-21), then :func:`finger_accelerations`. Writes ``e``, ``acc`` (3,) and the finger
-    accelerations (4,) into ``err_out``, ``acc_out``, ``qdd_out``."""
+    (the bracket of eq. 4-21), then :func:`finger_accelerations` with the contacts' ``drift``.
+    Writes ``e``, ``acc`` (3,) and the finger accelerations (4,) into ``err_out``, ``acc_out``,
+    ``qdd_out``."""
     err = x - x_d
-    err[2] = (err[2] + math.pi) % (2.0 * math.pi) - math.pi
+    err[2] = wrap_angle(err[2])
     acc = x_ddot_d - kd * (x_dot - x_dot_d) - kp * err
-    qdd_out[:] = finger_accelerations(points, rotations, object_position, motion, acc, omega, J, Jc, carriage_acc)
+    qdd_out[:] = finger_accelerations(points, rotations, object_position, drift, acc, omega, J, Jc, carriage_acc)
     err_out[:] = err
     acc_out[:] = acc
 
 
 @numba.njit(**_JIT)
 def grip_internal(points, rotations, fn_n):
-    """Planar contact forces (n1, t1, n2, t2) [N] of a pure squeeze of total normal force
-    ``fn_n`` along the line joining the two contacts (see
-    :func:`sdh_control.computed_torque.grip_internal_force`)."""
+    """Internal (gripping) force ``f_int`` of eq. 4-22: planar contact forces (n1, t1, n2, t2)
+    [N] of a pure squeeze of total normal force ``fn_n`` (``f_int,n1 + f_int,n2 = fn_n``).
+
+    Both fingers push along the unit line ``u`` from contact 1 to contact 2 (finger 1 with
+    ``+u``, finger 2 with ``-u``), which spans the null space of the two-contact planar ``G``,
+    so ``G f_int = 0``; expressed in each contact frame and scaled so that the normal
+    components sum to ``fn_n``. For antipodal contacts (parallel pads) this is the thesis'
+    ``fn/2`` along each inward normal; for pads that are not parallel it keeps the squeeze
+    from pushing the item out of the grasp (``fn/2`` per normal would then add a net force).
+    Raises ValueError when the contacts coincide or face away from each other."""
     dx = points[1, 0] - points[0, 0]
     dz = points[1, 2] - points[0, 2]
     norm = math.hypot(dx, dz)
@@ -295,7 +344,8 @@ def computed_torque_terms(
     J, G, G_pinv, points, rotations, tau_g, w_o, fn_n, effort, compensate,
     tau_sat, tau_out, tau_grip_out, wrench_out, f_object_out,
 ):
-    """The torque side of the computed-torque law (eq. 4-21, 4-22), RNEA-based.
+    """The torque side of the computed-torque law (eq. 4-21, 4-22), RNEA-based:
+    ``F~ = G J_h^-T tau_g + W_o`` and ``tau = J_h^T G^+ F~ + J_h^T f_int``.
 
     ``tau_g`` (4,): finger torques of the hand's own motion (RNEA); ``w_o`` (3,): the object
     wrench ``M_o a + N_o``. Writes into the last five arrays: the torques after and before
@@ -344,27 +394,29 @@ def sphere_centre(points, normals):
 
 @numba.njit(**_JIT)
 def estimate_terms(
-    pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carriage, v,
-    points_out, rotations_out, J_out, Jc_out, centre_out, G_out, Gp_out, pose_out, twist_out,
+    pad_rot, pad_pos, local, parent_jac, parent_pos, motion, cols, carriage, v,
+    points_out, rotations_out, J_out, Jc_out, drift_out, centre_out, G_out, Gp_out, pose_out, twist_out,
 ):
     """The object estimate of :class:`sdh_control.estimation.ObjectEstimator` in one call.
 
-    Inputs as for :func:`contact_kinematics`, plus the joint velocities ``v`` (nv,). Writes
-    the contact kinematics (``points_out`` (2, 3), ``rotations_out`` (2, 3, 3), ``J_out``
-    (4, 4), ``Jc_out`` (4, 2)); the sphere centre [m] (3,); G (3 x 4) and its pseudo-inverse
+    Inputs as for :func:`contact_kinematics`, plus the phalanx frames' ``motion`` (as for
+    :func:`point_drifts`) and the joint velocities ``v`` (nv,). Writes the contact kinematics
+    (``points_out`` (2, 3), ``rotations_out`` (2, 3, 3), ``J_out`` (4, 4), ``Jc_out`` (4, 2),
+    ``drift_out`` (2, 3)); the sphere centre [m] (3,); G (3 x 4) and its pseudo-inverse
     (4 x 3) about that centre; the pose (x, z, phi) with ``phi`` the direction of the line
     from contact 1 to contact 2 [rad]; and the twist ``G^+T (J v_f + J_c v_c)`` (vx, vz,
-    omega). Returns ``(radius, gqm)``: the sphere radius [m] (NaN when not estimable) and
-    the GQM of ``H = G^+T J``. (Arrays come in to be filled: numba's boxing of a returned
-    array costs more than the caller's ``np.empty``.)
+    omega; the grasping constraint, eq. 3-60). Returns ``(radius, gqm)``: the sphere radius
+    [m] (NaN when not estimable) and the GQM (Q2) of ``H = G^+T J``. (Arrays come in to be
+    filled: numba's boxing of a returned array costs more than the caller's ``np.empty``.)
     """
     points, rotations, J, Jc = contact_kinematics(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carriage)
+    drift = point_drifts(motion, points)
     normals = np.empty((2, 3))
     for i in range(2):
         for a in range(3):
             normals[i, a] = rotations[i, a, 0]
     centre, radius = sphere_centre(points, normals)
-    G = planar_grasp_matrix_fast(points - centre, rotations)
+    G = planar_grasp_matrix(points - centre, rotations)
     Gp = grasp_pinv(G)
     pose = np.empty(3)
     pose[0] = centre[0]
@@ -379,17 +431,12 @@ def estimate_terms(
     vc[1] = v[carriage[1]]
     v_contacts = _mv(J, vf) + _mv(Jc, vc)
     twist = _mv(Gp.T, v_contacts)
-    H = np.zeros((3, 4))
-    for r in range(3):
-        for c in range(4):
-            acc = 0.0
-            for k in range(4):
-                acc += Gp[k, r] * J[k, c]
-            H[r, c] = acc
+    H = hand_object_jacobian(Gp, J)
     points_out[:] = points
     rotations_out[:] = rotations
     J_out[:] = J
     Jc_out[:] = Jc
+    drift_out[:] = drift
     centre_out[:] = centre
     G_out[:] = G
     Gp_out[:] = Gp

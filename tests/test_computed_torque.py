@@ -10,13 +10,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from oracles import combined_dynamics, object_mass_matrix
 from sdh_control.computed_torque import (
     ComputedTorque,
     CTGains,
     ObjectModel,
-    combined_dynamics,
     grip_internal_force,
-    wrap_angle,
 )
 from sdh_control.grasp_kinematics import grasp_kinematics
 from sdh_control.model import HandModel, PadPoint
@@ -60,7 +59,7 @@ def test_object_load_torques_match_thesis(hand, ref_q) -> None:
     masses, sdh-facts.md) give the value asserted below, computed independently here."""
     hand.update(ref_q)
     kin = grasp_kinematics(hand, REF_CONTACTS)
-    load = kin.J.T @ np.linalg.pinv(kin.G) @ np.array([0.0, 0.25 * 9.81, 0.0])
+    load = kin.J.T @ kin.G_pinv @ np.array([0.0, 0.25 * 9.81, 0.0])
     np.testing.assert_allclose(load, [-0.0593, 0.0157] * 2, atol=5e-4)
     ct = ComputedTorque(hand, ObjectModel(0.25, 0.0769), compensate_finger_squeeze=False)
     res = hold(ct, ref_q, np.zeros(6), REF_CONTACTS, np.array([0, Z_REF, 0]), 0.0)
@@ -180,31 +179,54 @@ def test_validation() -> None:
     with pytest.raises(ValueError, match="kd must be finite"):
         CTGains(kd=-1.0)
     assert ObjectModel(0.25, 0.05).inertia_kg_m2 == pytest.approx(0.4 * 0.25 * 0.05**2)
-    assert wrap_angle(3 * math.pi) == pytest.approx(-math.pi)
 
 
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 10_000))
 def test_fast_planar_grasp_matrix_matches_grasp_layer(hand, seed) -> None:
-    """grasp_kinematics' unchecked planar G and contact rotations equal the grasp layer's."""
-    from sdh_control.grasp import contact_rotation, planar_grasp_matrix
+    """grasp_kinematics' contact rotations and planar G equal the 3-D oracles' (frames from
+    the pad normals by the conventions, G by Pinocchio's dual action) to 1e-12."""
+    from oracles import contact_rotation, planar_grasp_matrix_3d
 
     q, v, contacts, x, x_dot, acc = random_grasp(hand, seed)
     hand.update(q)
     kin = grasp_kinematics(hand, contacts, np.array([x[0] + 0.01, 0.0, x[1] - 0.02]))
     rots = np.array([contact_rotation(hand.pad_normal_world(c.pad)) for c in contacts])
     np.testing.assert_allclose(kin.rotations, rots, atol=1e-12)
-    np.testing.assert_allclose(kin.G, planar_grasp_matrix(kin.points - kin.object_position, rots), atol=1e-12)
+    np.testing.assert_allclose(kin.G, planar_grasp_matrix_3d(kin.points - kin.object_position, rots), atol=1e-12)
 
 
-def test_grasp_kinematics_pinv_and_h_match_the_grasp_layer(hand, ref_q) -> None:
-    from sdh_control.grasp import hand_object_jacobian
+def test_grasp_kinematics_pinv_and_h_match_the_svd_forms(hand, ref_q) -> None:
+    """G^+ and H of the reference grasp equal the SVD oracles (1e-12); SPEC 4: Q2 = 0.0725,
+    and gqm() is quality().q2 (the one Q2)."""
+    from oracles import hand_object_jacobian
 
     hand.update(ref_q)
     kin = grasp_kinematics(hand, REF_CONTACTS)
     np.testing.assert_allclose(kin.G_pinv, np.linalg.pinv(kin.G), atol=1e-12)
     np.testing.assert_allclose(kin.H, hand_object_jacobian(kin.G, kin.J), atol=1e-12)
-    assert kin.quality().q2 == pytest.approx(0.0725, abs=1e-4)
+    qual = kin.quality()
+    assert qual.q2 == pytest.approx(0.0725, abs=1e-4)
+    assert (qual.q1, qual.q3) == (pytest.approx(0.0336, abs=1e-4), pytest.approx(5.50e-4, abs=1e-6))
+    assert kin.gqm() == qual.q2
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_compute_reads_nothing_from_the_model_cache(hand, seed) -> None:
+    """Given the kinematics, compute() gives bit-for-bit the torques of computing everything
+    from (q, v) itself, even after the hand model's cache was overwritten by another
+    configuration: the drifts travel with the kinematics."""
+    q, v, contacts, x, x_dot, acc = random_grasp(hand, seed)
+    ct = ComputedTorque(hand, ObjectModel(0.25, 0.05), CTGains(100.0, 500.0))
+    own = ct.compute(q, v, contacts, x, x_dot, x, x_dot, acc, 2.0, carriage_acc=np.array([0.4, 1.0]))
+    hand.update(q, v)
+    kin = grasp_kinematics(hand, contacts, np.array([x[0], 0.0, x[1]]))
+    hand.update(q + 0.3, -2.0 * v + 1.0)  # a different state in the cache
+    given_kin = ct.compute(q, v, contacts, x, x_dot, x, x_dot, acc, 2.0, carriage_acc=np.array([0.4, 1.0]), kinematics=kin)
+    for name in ("tau_nm", "tau_unsaturated_nm", "tau_grip_nm", "wrench", "contact_forces", "acceleration_cmd"):
+        np.testing.assert_array_equal(getattr(given_kin, name), getattr(own, name))
+    assert np.any(kin.drifts != 0.0)  # a moving grasp: the drifts matter
 
 
 def test_estimated_mass_equals_a_nominal_model_of_that_mass(hand, ref_q) -> None:
@@ -223,16 +245,24 @@ def test_estimated_mass_equals_a_nominal_model_of_that_mass(hand, ref_q) -> None
 
 
 def test_object_dynamics_equals_the_mass_matrix_form() -> None:
-    """``M_o a + N_o`` written out equals the product with ``ObjectModel.mass_matrix`` (thesis
-    eq. 3-72, planar rows) to the last bit for finite input, and a wrong shape is refused."""
+    """``M_o a + N_o`` written out equals the product with ``M_o = diag(m, m, I)`` (thesis
+    eq. 3-72, planar rows; oracle) to the last bit for finite input; with an estimated mass
+    it equals a nominal model of that mass with the inertia scaled (1e-15 relative); wrong
+    shapes and masses are refused."""
     from sdh_control.computed_torque import ObjectModel, object_dynamics
 
     rng = np.random.default_rng(3)
     for _ in range(200):
         obj = ObjectModel(mass_kg=float(rng.uniform(0.01, 2.0)), inertia_kg_m2=float(rng.uniform(1e-5, 1e-2)))
         a = rng.normal(size=3) * 10.0
-        want = obj.mass_matrix @ a
+        want = object_mass_matrix(obj) @ a
         want[1] -= obj.mass_kg * -9.81
         np.testing.assert_array_equal(object_dynamics(obj, a, -9.81), want)
+        np.testing.assert_array_equal(object_dynamics(obj, a, -9.81, obj.mass_kg), want)
+        m = float(rng.uniform(0.01, 2.0))
+        scaled = ObjectModel(mass_kg=m, inertia_kg_m2=obj.inertia_kg_m2 * m / obj.mass_kg)
+        np.testing.assert_allclose(object_dynamics(obj, a, -9.81, m), object_dynamics(scaled, a, -9.81), rtol=1e-15, atol=1e-15)
     with pytest.raises(ValueError, match="acceleration"):
         object_dynamics(ObjectModel(), np.zeros(4), -9.81)
+    with pytest.raises(ValueError, match="object_mass_kg"):
+        object_dynamics(ObjectModel(), np.zeros(3), -9.81, float("nan"))

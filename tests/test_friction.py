@@ -16,6 +16,7 @@ import numpy as np
 import pybullet as pb
 import pytest
 
+from oracles import point_jacobian
 from sdh_control.model import HandModel, PadPoint
 from sim.builders import build_product
 from sim.friction import FrictionModel, FrictionSwitch
@@ -50,7 +51,7 @@ def _held_ball(item_lateral: float, friction: FrictionModel):
         tau = MODEL.gravity(q)[FI] + 20.0 * (q_ref - q[FI]) - 0.06 * v[FI]
         for finger, sign in ((1, 1.0), (2, -1.0)):
             pad = f"f{finger}_distal_pad"
-            jac = MODEL.point_jacobian(pad, MODEL.pad_point_world(PadPoint(pad, D_CONTACT - PAD_START)))[:, FI]
+            jac = point_jacobian(MODEL, pad, MODEL.pad_point_world(PadPoint(pad, D_CONTACT - PAD_START)))[:, FI]
             tau += jac.T @ np.array([sign * FN_EACH, 0.0, weight_each])
         return tau
 

@@ -1,4 +1,6 @@
-"""Tests of sdh_control.grasp against thesis Appendix D / section 4-2-2 and invariants."""
+"""The grasp model's live functions (sdh_control.planar_kernels: G, G^+, H, f_int; and
+sdh_control.grasp: quality, friction cone, force bounds) against thesis Appendix D / section
+4-2-2, the SPEC reference values, the general 3-D forms of tests/oracles.py, and invariants."""
 
 from __future__ import annotations
 
@@ -11,26 +13,29 @@ from hypothesis import strategies as st
 from scipy.linalg import block_diag
 from scipy.spatial.transform import Rotation
 
-from sdh_control.grasp import (
+from oracles import (
     PLANAR_ROWS,
+    contact_rotation,
+    grasp_matrix,
+    internal_force,
+    isotropy_svd,
+    planar_contact_index,
+    planar_grasp_matrix_3d,
+)
+from oracles import hand_object_jacobian as hand_object_jacobian_svd
+from sdh_control.grasp import (
     ForceBounds,
     GraspQuality,
-    contact_rotation,
     force_bounds,
     gqm_percent,
     gqm_percent_comb,
-    grasp_matrix,
     grasp_quality,
-    hand_object_jacobian,
     in_friction_cone,
-    internal_force,
     internal_force_in_null_space,
-    planar_contact_columns,
-    planar_contact_rows,
-    planar_grasp_matrix,
-    planar_wrench_rows,
+    isotropy_3,
     time_above,
 )
+from sdh_control.planar_kernels import grasp_pinv, grip_internal, hand_object_jacobian, planar_grasp_matrix
 
 # ----------------------------------------------------------------------------- reference setup
 
@@ -109,6 +114,8 @@ def test_exact_geometry_matches_thesis_contact_and_jacobian():
 
 
 def test_contact_rotation_convention():
+    """The oracle's contact frames follow docs/conventions.md (the live frames of
+    contact_kinematics are checked against these in test_planar_kernels/test_computed_torque)."""
     R1 = contact_rotation([1.0, 0.0, 0.0])
     R2 = contact_rotation([-1.0, 0.0, 0.0])
     np.testing.assert_allclose(R1[:, 1], [0, 0, 1], atol=1e-15)  # t up for finger 1
@@ -122,32 +129,34 @@ def test_contact_rotation_convention():
     np.testing.assert_allclose(R2, Rz180 @ R1, atol=1e-12)
 
 
-@pytest.mark.parametrize(
-    "normal", [[0.0, 1.0, 0.0], [0.7, 0.0, 0.0], [1.0, 0.1, 0.0], [np.nan, 0, 0], [1.0, 0.0]]
-)
-def test_contact_rotation_rejects_bad_normal(normal):
-    with pytest.raises(ValueError, match="normal"):
-        contact_rotation(normal)
-
-
 # ----------------------------------------------------------------------------- grasp matrix
 
 
 def test_grasp_matrix_matches_thesis_D2():
+    """Eq. D-2: the 3-D oracle in full (thesis axes), and the live planar G as its planar rows
+    (1, 2, 6) and columns (1, 2, 4, 5): moment rows -+0.0769."""
     G = grasp_matrix(*block_contacts())
     G_thesis = block_diag(T_THESIS, T_THESIS) @ G
     np.testing.assert_allclose(G_thesis, G_D2, atol=1e-12)
-
-
-def test_planar_grasp_matrix_is_selection_of_full():
-    p, R = block_contacts()
-    Gp = planar_grasp_matrix(p, R)
+    Gp = planar_grasp_matrix(*block_contacts())
     r = R_BLOCK
-    expected = np.array([[1, 0, -1, 0], [0, 1, 0, -1], [0, -r, 0, -r]])
-    np.testing.assert_allclose(Gp, expected, atol=1e-12)
-    # same as the thesis' rows (1,2,6) and columns (1,2,4,5) of D-2
+    np.testing.assert_allclose(Gp, [[1, 0, -1, 0], [0, 1, 0, -1], [0, -r, 0, -r]], atol=1e-15)
     np.testing.assert_allclose(Gp, G_D2[np.ix_([0, 1, 5], [0, 1, 3, 4])], atol=1e-12)
     np.testing.assert_allclose(PLANAR_ROWS @ np.arange(6.0), [0.0, 2.0, -4.0])
+
+
+planar_angle = st.floats(0.0, 2 * np.pi)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), planar_angle),
+                min_size=1, max_size=4))
+def test_planar_grasp_matrix_is_the_planar_part_of_the_3d_form(contacts):
+    """Live planar G (compiled) == planar rows and (normal, tangent) columns of the 3-D
+    oracle (Pinocchio's dual action), for in-plane contact frames anywhere, to 1e-15."""
+    p = np.array([c[:3] for c in contacts])
+    R = np.array([contact_rotation([math.cos(c[3]), 0.0, math.sin(c[3])]) for c in contacts])
+    np.testing.assert_allclose(planar_grasp_matrix(p, R), planar_grasp_matrix_3d(p, R), atol=1e-15)
 
 
 def test_eq_3_53_wrench():
@@ -163,22 +172,9 @@ def test_eq_3_53_wrench():
     np.testing.assert_allclose(
         G @ f_literal, [X1 - X2, mu * (X1 - X2), 0, 0, 0, -mu * r * (X1 + X2)], atol=1e-12
     )
-
-
-def test_grasp_matrix_validation():
-    p, R = block_contacts()
-    with pytest.raises(ValueError, match="positions"):
-        grasp_matrix(p[:, :2], R)
-    with pytest.raises(ValueError, match="same contacts"):
-        grasp_matrix(p[:1], R)
-    with pytest.raises(ValueError, match="rotation"):
-        grasp_matrix(p, 2.0 * R)
-    with pytest.raises(ValueError, match="finite"):
-        grasp_matrix(np.full((2, 3), np.nan), R)
-    with pytest.raises(ValueError, match="3 entries per contact"):
-        planar_contact_columns(np.zeros((6, 4)))
-    with pytest.raises(ValueError, match="6 rows"):
-        planar_wrench_rows(np.zeros((3, 4)))
+    # the live planar G gives the planar rows (x, z, rot) of 3-53: rows (x, y, -z) thesis
+    lift = planar_grasp_matrix(*block_contacts()) @ f_lifting[[0, 1, 3, 4]]
+    np.testing.assert_allclose(lift, [X1 - X2, mu * (X1 + X2), -mu * r * X1 + mu * r * X2], atol=1e-15)
 
 
 unit = st.floats(-1.0, 1.0, allow_nan=False)
@@ -198,6 +194,7 @@ def rotations(draw):
     st.lists(rotations(), min_size=k, max_size=k),
     st.lists(st.tuples(coord, coord, coord), min_size=k, max_size=k))))
 def test_grasp_map_equals_direct_sum(data):
+    """The 3-D oracle itself: G f = (sum R_i f_i, sum p_i x R_i f_i) for any frames."""
     p, R, f = (np.array(x) for x in data)
     G = grasp_matrix(p, R)
     forces = np.einsum("kij,kj->ki", R, f)
@@ -208,43 +205,60 @@ def test_grasp_map_equals_direct_sum(data):
 # ----------------------------------------------------------------------------- internal force
 
 
+def _planar_pair(c, phi, r, tilt1=0.0, tilt2=0.0):
+    """Two contacts at c -+ r u (u at angle phi in the x-z plane), inward normals +-u turned
+    by tilt1, tilt2 about -y: points (2, 3), frames (2, 3, 3)."""
+    def direction(a):
+        return np.array([math.cos(a), 0.0, math.sin(a)])
+    u = direction(phi)
+    p = np.array([c - r * u, c + r * u])
+    R = np.stack([contact_rotation(direction(phi + tilt1)), contact_rotation(direction(phi + math.pi + tilt2))])
+    return p, R
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     st.tuples(coord, coord, coord),
     st.floats(0.0, 2 * np.pi),
     st.floats(0.005, 0.2),
     st.floats(0.0, 50.0),
-    rotations(),
 )
-def test_internal_force_in_null_space_antipodal(centre, phi, r, fn, R_any):
-    c = np.array(centre)
-    u = np.array([math.cos(phi), 0.0, math.sin(phi)])
-    p = np.array([c - r * u, c + r * u])
-    R = np.stack([contact_rotation(u), contact_rotation(-u)])
-    f3 = internal_force(np.array([u, -u]), fn)
-    G = grasp_matrix(p, R)
-    assert internal_force_in_null_space(G, f3)
-    np.testing.assert_allclose(G @ f3, 0.0, atol=1e-12)
-    f2 = internal_force(np.array([u[[0, 2]], -u[[0, 2]]]), fn)
-    np.testing.assert_allclose(planar_grasp_matrix(p, R) @ f2, 0.0, atol=1e-12)
-    # 3-D antipodal pair with an arbitrary frame: R2 = R1 turned 180 deg about its 3rd axis
-    R1 = R_any
-    R2 = R1 @ np.diag([-1.0, -1.0, 1.0])
-    p3 = np.array([c - r * R1[:, 0], c + r * R1[:, 0]])
-    np.testing.assert_allclose(grasp_matrix(p3, np.stack([R1, R2])) @ f3, 0.0, atol=1e-12)
+def test_internal_force_antipodal_is_the_thesis_form(centre, phi, r, fn):
+    """Antipodal contacts: the live f_int (along the contact line) equals the thesis' literal
+    fn/2 along each inward normal (oracle) to 1e-12 relative, and adds no wrench through the
+    live planar G or the 3-D oracle G."""
+    p, R = _planar_pair(np.array(centre), phi, r)
+    f = grip_internal(p, R, fn)
+    np.testing.assert_allclose(f, internal_force(R[:, [0, 2], 0], fn), rtol=1e-12, atol=1e-12 * (1 + fn))
+    np.testing.assert_allclose(planar_grasp_matrix(p, R) @ f, 0.0, atol=1e-12 * (1 + fn))
+    f3 = np.zeros(6)
+    f3[planar_contact_index(2)] = f
+    assert internal_force_in_null_space(grasp_matrix(p, R), f3)
 
 
-def test_internal_force_layout_and_non_antipodal():
-    np.testing.assert_allclose(internal_force([[1, 0], [-1, 0]], 2.45), [1.225, 0, 1.225, 0])
-    np.testing.assert_allclose(internal_force([[1, 0, 0], [-1, 0, 0]], 4.0), [2, 0, 0, 2, 0, 0])
-    # contacts at different heights: the squeeze makes a net moment -> not in the null space
-    p = np.array([[-R_BLOCK, 0.0, 0.01], [R_BLOCK, 0.0, -0.01]])
-    R = np.stack([contact_rotation([1.0, 0, 0]), contact_rotation([-1.0, 0, 0])])
-    assert not internal_force_in_null_space(grasp_matrix(p, R), internal_force([[1, 0, 0]] * 2, 2.0))
-    with pytest.raises(ValueError, match="fn_total"):
-        internal_force([[1, 0], [-1, 0]], -1.0)
-    with pytest.raises(ValueError, match="normals"):
-        internal_force([[0, 0], [-1, 0]], 1.0)
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.0, 2 * np.pi), st.floats(0.01, 0.2), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(0.1, 50.0))
+def test_internal_force_tilted_pads_stays_in_the_null_space(phi, r, tilt1, tilt2, fn):
+    """Pads that are not parallel: the live f_int still adds no object wrench and its normal
+    components sum to fn, where the literal fn/2 per normal pushes the item (net force)."""
+    p, R = _planar_pair(np.zeros(3), phi, r, tilt1, tilt2)
+    G = planar_grasp_matrix(p, R)
+    f = grip_internal(p, R, fn)
+    np.testing.assert_allclose(G @ f, 0.0, atol=1e-12 * fn)
+    assert f[0] + f[2] == pytest.approx(fn, rel=1e-12)
+    literal = G @ internal_force(R[:, [0, 2], 0], fn)
+    # net force of the literal form: fn/2 |n1 + n2| = fn |sin((tilt1 - tilt2) / 2)|
+    assert np.linalg.norm(literal[:2]) == pytest.approx(fn * abs(math.sin(0.5 * (tilt1 - tilt2))), rel=1e-9, abs=1e-12)
+
+
+def test_internal_force_refuses_coincident_and_facing_away_contacts():
+    p, R = _planar_pair(np.zeros(3), 0.0, R_BLOCK)
+    with pytest.raises(ValueError, match="coincide"):
+        grip_internal(np.array([p[0], p[0]]), R, 1.0)
+    with pytest.raises(ValueError, match="face away"):
+        grip_internal(p[::-1].copy(), R, 1.0)
+    # the null-space check itself: a net moment is caught
+    assert not internal_force_in_null_space(planar_grasp_matrix(p + [[0, 0, 0.01], [0, 0, -0.01]], R), [1.0, 0, 1.0, 0])
 
 
 # ----------------------------------------------------------------------------- torques, section 4-2-2
@@ -261,15 +275,19 @@ def planar_jh(request):
     "fn, expected", [(M_BALL * G_ACC / 1.0, [0.1072, 0.0322]), (M_BALL * G_ACC / 0.5, [0.2145, 0.0645])]
 )
 def test_gripping_force_torques(planar_jh, fn, expected):
-    f_int = internal_force([[1, 0], [-1, 0]], fn)
+    """SPEC 4 / thesis 4-25, 4-27: J_h^T f_int per finger, f_int from the live kernel."""
+    p, R = block_contacts()
+    f_int = grip_internal(p, R, fn)
+    np.testing.assert_allclose(f_int, [fn / 2, 0, fn / 2, 0], atol=1e-15)
     tau = planar_jh.T @ f_int
     np.testing.assert_allclose(tau, expected * 2, atol=5e-4)
-    assert internal_force_in_null_space(planar_grasp_matrix(*block_contacts()), f_int)
+    assert internal_force_in_null_space(planar_grasp_matrix(p, R), f_int)
 
 
 def test_object_load_torques(planar_jh):
+    """SPEC 4: J_h^T G^+ (0, m g, 0) = (-0.0593, 0.0157) per finger, G and G^+ live."""
     Gp = planar_grasp_matrix(*block_contacts())
-    f = np.linalg.pinv(Gp) @ np.array([0.0, M_BALL * G_ACC, 0.0])
+    f = grasp_pinv(Gp) @ np.array([0.0, M_BALL * G_ACC, 0.0])
     np.testing.assert_allclose(f, [0, M_BALL * G_ACC / 2, 0, -M_BALL * G_ACC / 2], atol=1e-12)
     assert np.all(in_friction_cone(f.reshape(2, 2) + [[1.3, 0], [1.3, 0]], 1.0))
     np.testing.assert_allclose(planar_jh.T @ f, [-0.0593, 0.0157] * 2, atol=5e-4)
@@ -278,35 +296,41 @@ def test_object_load_torques(planar_jh):
 # ----------------------------------------------------------------------------- grasp quality
 
 
+def _live_h(J_h: np.ndarray) -> np.ndarray:
+    return hand_object_jacobian(grasp_pinv(planar_grasp_matrix(*block_contacts())), J_h)
+
+
 def test_grasp_quality_reference_planar():
+    """SPEC 4: singular values 0.4631, 0.0354, 0.0336; Q1 0.0336, Q2 0.0725, Q3 5.50e-4 (1 %),
+    H from the live kernels, equal to the SVD-pseudo-inverse oracle to 1e-15."""
     Jh = block_diag(exact_finger_jacobian(1), exact_finger_jacobian(2))
-    H = hand_object_jacobian(planar_grasp_matrix(*block_contacts()), Jh)
+    H = _live_h(Jh)
     assert H.shape == (3, 4)
+    np.testing.assert_allclose(H, hand_object_jacobian_svd(planar_grasp_matrix(*block_contacts()), Jh), atol=1e-15)
     q = grasp_quality(H)
     np.testing.assert_allclose(q.singular_values, [0.4631, 0.0354, 0.0336], rtol=1e-2)
     assert q.q2 == pytest.approx(0.0725, rel=1e-2)
     assert q.q1 == pytest.approx(0.0336, rel=1e-2)
     assert q.q3 == pytest.approx(5.50e-4, rel=1e-2)
     assert q.q3 == pytest.approx(math.sqrt(np.linalg.det(H @ H.T)), rel=1e-9)
+    assert q.q2 == isotropy_3(H)  # the one Q2
+    assert q.q2 == pytest.approx(q.q1 / q.singular_values[0], rel=1e-9)
     # rounded thesis Jacobians give the same within 1 %
-    q_thesis = grasp_quality(
-        hand_object_jacobian(planar_grasp_matrix(*block_contacts()), block_diag(J1_THESIS, J2_THESIS))
-    )
-    assert q_thesis.q2 == pytest.approx(0.0725, rel=1e-2)
+    assert grasp_quality(_live_h(block_diag(J1_THESIS, J2_THESIS))).q2 == pytest.approx(0.0725, rel=1e-2)
 
 
 def test_grasp_quality_3d_form_equals_planar():
-    """Eq. D-1 / D-2 in thesis axes, H([1:2,6],:), and our full G (ours axes, PLANAR_ROWS)."""
-    H_th = hand_object_jacobian(G_D2, JH_D1)
-    q_th = grasp_quality(H_th[[0, 1, 5], :])
+    """Eq. D-1 / D-2 in thesis axes, H([1:2,6],:), and the 3-D oracle G in our axes
+    (PLANAR_ROWS): the same singular values as the live planar H (1e-10 relative)."""
+    H_th = hand_object_jacobian_svd(G_D2, JH_D1)
+    s_th = np.linalg.svd(H_th[[0, 1, 5], :], compute_uv=False)
     G_ours = grasp_matrix(*block_contacts())
-    q_ours = grasp_quality(planar_wrench_rows(hand_object_jacobian(G_ours, JH_D1)))
-    Jh = block_diag(J1_THESIS, J2_THESIS)
-    q_planar = grasp_quality(hand_object_jacobian(planar_grasp_matrix(*block_contacts()), Jh))
-    np.testing.assert_allclose(q_th.singular_values, q_planar.singular_values, rtol=1e-10)
-    np.testing.assert_allclose(q_ours.singular_values, q_planar.singular_values, rtol=1e-10)
-    # H maps joint rates to the object twist consistently with planar_contact_rows of J_h
-    np.testing.assert_allclose(planar_contact_rows(JH_D1), Jh, atol=0)
+    s_ours = np.linalg.svd(PLANAR_ROWS @ hand_object_jacobian_svd(G_ours, JH_D1), compute_uv=False)
+    Jh = JH_D1[planar_contact_index(2)]
+    np.testing.assert_allclose(Jh, block_diag(J1_THESIS, J2_THESIS), atol=0)
+    s_planar = np.array(grasp_quality(_live_h(Jh)).singular_values)
+    np.testing.assert_allclose(s_th, s_planar, rtol=1e-10)
+    np.testing.assert_allclose(s_ours, s_planar, rtol=1e-10)
 
 
 @settings(max_examples=60, deadline=None)
@@ -323,11 +347,13 @@ def test_quality_bounds_and_invariances(entries, signs, scale):
     s = np.linalg.svd(H, compute_uv=False)
     assert q.q1 == pytest.approx(s[-1], abs=1e-12)
     assert q.q3 == pytest.approx(math.sqrt(max(np.linalg.det(H @ H.T), 0.0)), abs=1e-9)
+    # Q2 is the closed form: invariant within its error bound (1e-6, see the isotropy tests)
+    assert q.q2 == pytest.approx(isotropy_svd(H), abs=1e-6)
     qf = grasp_quality(np.diag(signs) @ H)
-    assert qf.q2 == pytest.approx(q.q2, abs=1e-9)
+    assert qf.q2 == pytest.approx(q.q2, abs=2e-6)
     assert qf.q3 == pytest.approx(q.q3, abs=1e-9)
     qs = grasp_quality(scale * H)
-    assert qs.q2 == pytest.approx(q.q2, abs=1e-9)
+    assert qs.q2 == pytest.approx(q.q2, abs=2e-6)
     assert qs.q1 == pytest.approx(scale * q.q1, rel=1e-9, abs=1e-12)
 
 
@@ -339,10 +365,10 @@ def test_grasp_quality_edge_cases():
         grasp_quality([[np.nan, 1.0]])
     with pytest.raises(ValueError, match="empty"):
         grasp_quality(np.zeros((0, 3)))
+    with pytest.raises(ValueError, match="planar rows"):
+        grasp_quality(np.zeros((6, 4)))
     with pytest.raises(ValueError, match="q2"):
         GraspQuality(q1=0.1, q2=1.5, q3=0.1)
-    with pytest.raises(ValueError, match="row per column"):
-        hand_object_jacobian(np.zeros((3, 4)), np.zeros((6, 4)))
 
 
 def test_gqm_percent_and_combined():
@@ -463,14 +489,11 @@ def test_force_bounds_dataclass_validation():
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.floats(-1.0, 1.0), min_size=12, max_size=12), st.floats(1e-3, 1e3))
 def test_isotropy_fast_path_equals_svd(values, scale) -> None:
-    """The closed-form Q2 of the control loop equals the SVD-based one within the closed
+    """The closed-form Q2 (the one implementation) equals the SVD oracle within the closed
     form's error (see the structured test below): 1e-6 on Q2, 1e-7 on Q2^2."""
-    from sdh_control.grasp import isotropy_3
-
     H = np.array(values).reshape(3, 4) * scale
-    if np.linalg.norm(H) < 1e-9:
-        return
-    fast, svd = isotropy_3(H), grasp_quality(H).q2
+    assume(np.linalg.norm(H) >= 1e-9)
+    fast, svd = isotropy_3(H), isotropy_svd(H)
     assert fast == pytest.approx(svd, abs=1e-6)
     assert abs(fast * fast - svd * svd) <= 1e-7
 
@@ -483,8 +506,6 @@ def test_isotropy_fast_path_error_at_rank_deficiency_and_repeated_values() -> No
     lambda_max: up to 2.6e-7 on Q2 and 7.5e-9 on Q2^2 with the two smallest equal). Both
     bounds hold with a margin of 3.8 or more over 2000 seeded matrices of each kind, at
     scales 1e-3 to 1e3."""
-    from sdh_control.grasp import isotropy_3
-
     rng = np.random.default_rng(7)
     worst_q, worst_q2 = 0.0, 0.0
     for trial in range(8000):
@@ -501,7 +522,7 @@ def test_isotropy_fast_path_error_at_rank_deficiency_and_repeated_values() -> No
         sig = np.zeros((3, 4))
         sig[0, 0], sig[1, 1], sig[2, 2] = s
         H = u @ sig @ w.T * 10.0 ** rng.uniform(-3.0, 3.0)
-        fast, svd = isotropy_3(H), grasp_quality(H).q2
+        fast, svd = isotropy_3(H), isotropy_svd(H)
         worst_q = max(worst_q, abs(fast - svd))
         worst_q2 = max(worst_q2, abs(fast * fast - svd * svd))
     assert worst_q <= 1e-6
@@ -509,8 +530,6 @@ def test_isotropy_fast_path_error_at_rank_deficiency_and_repeated_values() -> No
 
 
 def test_isotropy_fast_path_reference_pose() -> None:
-    from sdh_control.grasp import isotropy_3
-
     H = np.diag([0.4631, 0.0354, 0.0336]) @ np.eye(3, 4)
     assert isotropy_3(H) == pytest.approx(0.0336 / 0.4631, rel=1e-12)
     assert isotropy_3(np.zeros((3, 4))) == 0.0

@@ -1,5 +1,7 @@
-"""HandModel: URDF loading, kinematics against the thesis' closed forms and reference
-Jacobians, Jacobians against finite differences, dynamics cross-checks."""
+"""HandModel: URDF loading; the live contact kinematics (HandModel's frame data through the
+compiled contact_kinematics / point_drifts) against the thesis' closed forms, the SPEC
+reference Jacobians, finite differences and Pinocchio's own frame Jacobians; dynamics
+cross-checks."""
 
 from __future__ import annotations
 
@@ -11,6 +13,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from oracles import parent_frame_jacobian, parent_frame_motion
+from sdh_control.grasp_kinematics import grasp_kinematics
 from sdh_control.model import FINGER_JOINTS, PAD_FRAMES, HandModel, PadPoint
 
 A, B, C, L2, D, E = 0.02858, 0.098, 0.0865, 0.0685, 0.02628, 0.01283
@@ -71,26 +75,32 @@ def test_limits_from_sdh_facts(hand: HandModel) -> None:
 def test_contact_point_matches_thesis_closed_form(hand: HandModel, t1: float, t2: float) -> None:
     # eq. 3-29 to 3-32 evaluate the same formula at these angles (with e = 0 there)
     hand.update(hand.configuration((0, 0), [t1, t2, t1, t2]))
+    contacts = (PadPoint("f1_distal_pad", D - DIST_PAD_START), PadPoint("f2_distal_pad", D - DIST_PAD_START))
+    points = grasp_kinematics(hand, contacts).points
     for finger in (1, 2):
-        p = hand.pad_point_world(PadPoint(f"f{finger}_distal_pad", D - DIST_PAD_START))
+        p = points[finger - 1]
         np.testing.assert_allclose(p[[0, 2]], thesis_contact(finger, t1, t2), atol=1e-9)
         assert abs(p[1]) < 1e-12
+        np.testing.assert_allclose(hand.pad_point_world(contacts[finger - 1]), p, atol=1e-15)
 
 
 def test_reference_pose_contact_points_and_jacobians(hand: HandModel) -> None:
-    """Thesis Appendix D / section 4-2-2: proximal -45 deg, distal +45 deg."""
+    """SPEC 4 / thesis Appendix D, section 4-2-2 (proximal -45 deg, distal +45 deg): contact
+    points (-+0.0769, -0.18544) m and J per finger in its contact frame (1e-4), from the live
+    contact kinematics; the distal column is exactly (d, +-e)."""
     q = hand.configuration((0, 0), [-math.pi / 4, math.pi / 4, -math.pi / 4, math.pi / 4])
     hand.update(q)
     ref = {1: [[0.0874, 0.0263], [-0.0483, 0.0128]], 2: [[0.0874, 0.0263], [0.0483, -0.0128]]}
+    kin = grasp_kinematics(hand, (PadPoint("f1_distal_pad", D - DIST_PAD_START), PadPoint("f2_distal_pad", D - DIST_PAD_START)))
     for finger, x_expected in ((1, -0.0769), (2, 0.0769)):
-        pad = f"f{finger}_distal_pad"
-        p = hand.pad_point_world(PadPoint(pad, D - DIST_PAD_START))
+        p = kin.points[finger - 1]
         assert p[0] == pytest.approx(x_expected, abs=5e-5)
         assert p[2] == pytest.approx(-0.18544, abs=1e-5)
-        n = hand.pad_normal_world(pad)
-        t = np.cross((0.0, -1.0, 0.0), n)
-        jac = hand.point_jacobian(pad, p)[:, hand.finger_columns(finger)]
-        np.testing.assert_allclose(np.vstack([n @ jac, t @ jac]), ref[finger], atol=1e-4)
+        block = kin.J[2 * finger - 2 : 2 * finger, 2 * finger - 2 : 2 * finger]
+        np.testing.assert_allclose(block, ref[finger], atol=1e-4)
+        np.testing.assert_allclose(block[:, 1], [D, E if finger == 1 else -E], atol=1e-12)
+    np.testing.assert_array_equal(kin.J[:2, 2:], 0.0)
+    np.testing.assert_array_equal(kin.J[2:, :2], 0.0)
 
 
 @settings(max_examples=40, deadline=None)
@@ -98,29 +108,30 @@ def test_reference_pose_contact_points_and_jacobians(hand: HandModel) -> None:
     q=st.lists(st.floats(-1.4, 1.4), min_size=4, max_size=4),
     carriage=st.tuples(st.floats(-1, 1), st.floats(-1, 1)),
     v=st.lists(st.floats(-2, 2), min_size=6, max_size=6),
-    u=st.floats(0.0, 0.044),
-    pad=st.sampled_from(PAD_FRAMES),
+    u=st.tuples(st.floats(0.0, 0.044), st.floats(0.0, 0.044)),
+    pads=st.tuples(st.sampled_from(PAD_FRAMES[:2]), st.sampled_from(PAD_FRAMES[2:])),
 )
-def test_point_jacobian_and_drift_match_finite_differences(hand, q, carriage, v, u, pad) -> None:
+def test_contact_jacobian_and_drift_match_finite_differences(hand, q, carriage, v, u, pads) -> None:
+    """The live J_h (with J_carriage) gives the contact points' velocity (FD of the points,
+    1e-7), and the live drifts their acceleration at zero joint acceleration (FD of that
+    velocity along q + t v, 1e-6): eq. 3-33 and the Jdot v of eq. 3-60's derivative."""
     qv = hand.configuration(carriage, q)
     vv = np.array(v)
-    point = PadPoint(pad, u, 0.002)
+    contacts = (PadPoint(pads[0], u[0], 0.002), PadPoint(pads[1], u[1], 0.015))
     h = 1e-6
 
-    def world(qq: np.ndarray) -> np.ndarray:
+    def kin_at(qq: np.ndarray):
         hand.update(qq, vv)
-        return hand.pad_point_world(point)
+        return grasp_kinematics(hand, contacts)
 
-    def jac(qq: np.ndarray) -> np.ndarray:
-        hand.update(qq, vv)
-        return hand.point_jacobian(pad, hand.pad_point_world(point))
+    def world_velocity(kin) -> np.ndarray:
+        rows = kin.J @ vv[hand.finger_idx] + kin.J_carriage @ vv[hand.carriage_idx]
+        return np.array([kin.rotations[i][:, :2] @ rows[2 * i : 2 * i + 2] for i in range(2)])
 
-    fd_vel = (world(qv + h * vv) - world(qv - h * vv)) / (2 * h)
-    fd_drift = (jac(qv + h * vv) - jac(qv - h * vv)) @ vv / (2 * h)
-    hand.update(qv, vv)
-    p = hand.pad_point_world(point)
-    np.testing.assert_allclose(hand.point_velocity(pad, p), fd_vel, atol=1e-7)
-    np.testing.assert_allclose(hand.point_drift(pad, p), fd_drift, atol=1e-6)
+    k_plus, k_minus, k0 = kin_at(qv + h * vv), kin_at(qv - h * vv), kin_at(qv)
+    np.testing.assert_allclose(world_velocity(k0), (k_plus.points - k_minus.points) / (2 * h), atol=1e-7)
+    fd_drift = (world_velocity(k_plus) - world_velocity(k_minus)) / (2 * h)
+    np.testing.assert_allclose(k0.drifts, fd_drift, atol=1e-6)
 
 
 @settings(max_examples=25, deadline=None)
@@ -179,24 +190,28 @@ def test_bad_input(hand: HandModel, tmp_path) -> None:
 
 
 def test_pin_spatial_algebra_agrees(hand: HandModel) -> None:
-    """The point Jacobian equals Pinocchio's own frame Jacobian of a frame placed there."""
+    """The live contact Jacobian rows (fingers and carriage) equal Pinocchio's own frame
+    Jacobian of a frame placed at each contact point, in the contact frame (1e-12)."""
     q = hand.configuration((0.1, 0.3), [0.4, 0.7, -0.3, 0.2])
     hand.update(q)
-    pad = "f2_distal_pad"
-    p = hand.pad_point_world(PadPoint(pad, 0.012))
-    model = hand.model.copy()
-    parent = hand.model.frames[hand.frame_id("f2_distal_link")]
-    local = hand.data.oMf[hand.frame_id("f2_distal_link")].actInv(p)
-    placement = parent.placement * pin.SE3(np.eye(3), local)
-    fid = model.addFrame(pin.Frame("probe", parent.parentJoint, placement, pin.FrameType.OP_FRAME))
-    data = model.createData()
-    jac = pin.computeFrameJacobian(model, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    np.testing.assert_allclose(hand.point_jacobian(pad, p), jac[:3], atol=1e-12)
+    contacts = (PadPoint("f1_proximal_pad", 0.02), PadPoint("f2_distal_pad", 0.012))
+    kin = grasp_kinematics(hand, contacts)
+    for i, c in enumerate(contacts):
+        link = c.pad.replace("_pad", "_link")
+        model = hand.model.copy()
+        parent = hand.model.frames[hand.frame_id(link)]
+        local = hand.data.oMf[hand.frame_id(link)].actInv(kin.points[i])
+        placement = parent.placement * pin.SE3(np.eye(3), local)
+        fid = model.addFrame(pin.Frame("probe", parent.parentJoint, placement, pin.FrameType.OP_FRAME))
+        jac = pin.computeFrameJacobian(model, model.createData(), q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        rows = kin.rotations[i][:, :2].T @ jac[:3]
+        np.testing.assert_allclose(kin.J[2 * i : 2 * i + 2, 2 * i : 2 * i + 2], rows[:, hand.finger_columns(c.finger)], atol=1e-12)
+        np.testing.assert_allclose(kin.J_carriage[2 * i : 2 * i + 2], rows[:, hand.carriage_idx], atol=1e-12)
 
 
 def test_batched_frame_data_equals_the_per_pad_queries(hand: HandModel) -> None:
     """contact_frame_data and parent_frame_motions (the control loop's one-pass reads) give
-    exactly what placement, PadPoint.local, parent_frame_jacobian and parent_frame_motion give."""
+    exactly what placement, PadPoint.local and Pinocchio's per-frame reads (oracle) give."""
     rng = np.random.default_rng(11)
     for _ in range(10):
         q = hand.configuration((rng.uniform(-0.1, 0.1), rng.uniform(0.1, 0.4)), rng.uniform(-0.6, 0.6, 4))
@@ -208,10 +223,10 @@ def test_batched_frame_data_equals_the_per_pad_queries(hand: HandModel) -> None:
             np.testing.assert_array_equal(rot[i], hand.placement(p.pad).rotation)
             np.testing.assert_array_equal(pos[i], hand.placement(p.pad).translation)
             np.testing.assert_array_equal(local[i], p.local)
-            j, o = hand.parent_frame_jacobian(p.pad)
+            j, o = parent_frame_jacobian(hand, p.pad)
             np.testing.assert_array_equal(jac[i], j)
             np.testing.assert_array_equal(origin[i], o)
-            for k, vec in enumerate(hand.parent_frame_motion(p.pad)):
+            for k, vec in enumerate(parent_frame_motion(hand, p.pad)):
                 np.testing.assert_array_equal(motion[i, k], vec)
 
 

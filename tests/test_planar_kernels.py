@@ -1,18 +1,24 @@
-"""The compiled planar-grasp kernels against numpy and Pinocchio (sdh_control.planar_kernels)."""
+"""The compiled planar-grasp kernels (sdh_control.planar_kernels, the live implementation of
+the grasp equations) against numpy, Pinocchio and the 3-D oracles of tests/oracles.py."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
 
+from oracles import parent_frame_jacobian, parent_frame_motion, planar_grasp_matrix_3d, point_drift, point_jacobian
 from sdh_control.model import HandModel, PadPoint
 from sdh_control.planar_kernels import (
     contact_kinematics,
     grasp_pinv,
-    planar_grasp_matrix_fast,
+    hand_object_jacobian,
+    planar_grasp_matrix,
     point_drifts,
     solve_block_diagonal,
     sphere_centre,
+    wrap_angle,
 )
 
 
@@ -65,7 +71,9 @@ def _contacts() -> tuple[PadPoint, PadPoint]:
 
 
 def test_contact_kinematics_equal_pinocchio_point_jacobians(hand) -> None:
-    """Points, frames and the contact-row Jacobians equal HandModel's (Pinocchio) per point."""
+    """Points, frames and the contact-row Jacobians (eq. 3-33) equal the 3-D point Jacobian
+    of Pinocchio's frame Jacobians (oracle) per point; G about the contacts' midpoint equals
+    the 3-D oracle's planar part."""
     rng = np.random.default_rng(6)
     contacts = _contacts()
     for _ in range(20):
@@ -74,7 +82,7 @@ def test_contact_kinematics_equal_pinocchio_point_jacobians(hand) -> None:
         rot = np.array([hand.placement(c.pad).rotation for c in contacts])
         pos = np.array([hand.placement(c.pad).translation for c in contacts])
         local = np.array([c.local for c in contacts])
-        jac, origin = zip(*(hand.parent_frame_jacobian(c.pad) for c in contacts))
+        jac, origin = zip(*(parent_frame_jacobian(hand, c.pad) for c in contacts))
         points, rotations, J, Jc = contact_kinematics(
             rot, pos, local, np.array(jac), np.array(origin), hand.finger_column_table, hand.carriage_idx
         )
@@ -83,17 +91,20 @@ def test_contact_kinematics_equal_pinocchio_point_jacobians(hand) -> None:
             n = hand.pad_normal_world(c.pad)
             np.testing.assert_allclose(rotations[i][:, 0], n / np.linalg.norm(n), atol=1e-12)  # y dropped: planar
             np.testing.assert_allclose(np.cross(rotations[i][:, 0], rotations[i][:, 1]), rotations[i][:, 2], atol=1e-15)
-            rows = rotations[i][:, :2].T @ hand.point_jacobian(c.pad, points[i])
+            rows = rotations[i][:, :2].T @ point_jacobian(hand, c.pad, points[i])
             np.testing.assert_allclose(J[2 * i : 2 * i + 2, 2 * i : 2 * i + 2], rows[:, hand.finger_columns(c.finger)], atol=1e-14)
             np.testing.assert_allclose(Jc[2 * i : 2 * i + 2], rows[:, hand.carriage_idx], atol=1e-14)
         other = np.zeros((4, 4))
         other[:2, 2:], other[2:, :2] = 1.0, 1.0
         assert not np.any(J * other)  # block diagonal
-        g = planar_grasp_matrix_fast(points - points.mean(axis=0), rotations)
-        assert g.shape == (3, 4)
+        rel = points - points.mean(axis=0)
+        np.testing.assert_allclose(planar_grasp_matrix(rel, rotations), planar_grasp_matrix_3d(rel, rotations), atol=1e-15)
 
 
-def test_point_drifts_equal_hand_model_drift(hand) -> None:
+def test_point_drifts_equal_the_3d_point_drift(hand) -> None:
+    """The compiled drift equals the oracle's numpy form of the same Pinocchio motions
+    (independent read of the frame motions) to 1e-13; both are checked against finite
+    differences in test_model."""
     rng = np.random.default_rng(7)
     contacts = _contacts()
     for _ in range(20):
@@ -101,8 +112,8 @@ def test_point_drifts_equal_hand_model_drift(hand) -> None:
         v = rng.normal(size=hand.nv)
         hand.update(q, v)
         points = np.array([hand.pad_point_world(c) for c in contacts])
-        motion = np.array([hand.parent_frame_motion(c.pad) for c in contacts])
-        ref = np.array([hand.point_drift(c.pad, p) for c, p in zip(contacts, points)])
+        motion = np.array([parent_frame_motion(hand, c.pad) for c in contacts])
+        ref = np.array([point_drift(hand, c.pad, p) for c, p in zip(contacts, points)])
         np.testing.assert_allclose(point_drifts(motion, points), ref, atol=1e-13)
 
 
@@ -140,6 +151,19 @@ def test_block_solve_edges_follow_numpy() -> None:
     a[0, 3] = 0.1
     with pytest.raises(ValueError, match="block diagonal"):
         solve_block_diagonal(a, b, False)
+
+
+def test_hand_object_jacobian_equals_the_svd_form() -> None:
+    """H = (G^+)^T J (eq. 3-14) from the compiled G^+ equals numpy's pinv form to 1e-12."""
+    rng = np.random.default_rng(9)
+    for _ in range(100):
+        g, j = rng.normal(size=(3, 4)), _block_diagonal(rng)
+        np.testing.assert_allclose(hand_object_jacobian(grasp_pinv(g), j), np.linalg.pinv(g).T @ j, rtol=1e-9, atol=1e-12)
+
+
+def test_wrap_angle() -> None:
+    for a, want in ((0.0, 0.0), (math.pi, -math.pi), (3 * math.pi, -math.pi), (-math.pi, -math.pi), (2.5, 2.5), (4.0, 4.0 - 2 * math.pi)):
+        assert wrap_angle(a) == pytest.approx(want, abs=1e-15)
 
 
 def test_grasp_pinv_raises_linalg_error_for_coincident_contacts() -> None:

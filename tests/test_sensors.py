@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from oracles import point_jacobian
 from sdh_control.measurement import Measurement
 from sdh_control.model import PAD_FRAMES, HandModel, PadPoint
 from sdh_control.tactile import DISTAL_PAD
@@ -56,7 +57,7 @@ class Pinch:
         tau = MODEL.gravity(q)[FI] + 20.0 * (self.q_ref - q[FI]) - 0.06 * v[FI]
         for finger, sign in ((1, 1.0), (2, -1.0)):
             pad = f"f{finger}_distal_pad"
-            jac = MODEL.point_jacobian(pad, MODEL.pad_point_world(PadPoint(pad, self.d - PAD_START)))[:, FI]
+            jac = point_jacobian(MODEL, pad, MODEL.pad_point_world(PadPoint(pad, self.d - PAD_START)))[:, FI]
             tau += jac.T @ np.array([sign * self.fn, 0.0, self.lift])
         w.set_carriage(self.palm0 if palm is None else palm, palm_vel)
         w.set_finger_torques(tau)

@@ -15,6 +15,7 @@ import numpy as np
 import pybullet as pb
 import pytest
 
+from oracles import point_jacobian
 from sdh_control.computed_torque import ComputedTorque, CTGains, ObjectModel
 from sdh_control.estimation import ObjectEstimator
 from sdh_control.model import HandModel, PadPoint
@@ -82,7 +83,7 @@ class HeldBall:
         for finger, sign in ((1, 1.0), (2, -1.0)):
             pad = f"f{finger}_distal_pad"
             point = MODEL.pad_point_world(PadPoint(pad, D_CONTACT - PAD_START))
-            jac = MODEL.point_jacobian(pad, point)[:, FI]
+            jac = point_jacobian(MODEL, pad, point)[:, FI]
             tau += jac.T @ np.array([sign * self.fn_each, 0.0, self.weight_each])
         return tau
 

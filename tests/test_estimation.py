@@ -1,0 +1,56 @@
+"""The object estimate (sdh_control.estimation): the fundamental grasping constraint's twist
+(eq. 3-60), and the one-call kernel equal to the stage-by-stage kinematics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sdh_control.estimation import ObjectEstimator
+from sdh_control.grasp import isotropy_3
+from sdh_control.grasp_kinematics import grasp_kinematics
+from sdh_control.measurement import Measurement
+from sdh_control.model import HandModel, PadPoint
+from sdh_control.tactile import PadReading
+
+
+@pytest.fixture(scope="module")
+def hand() -> HandModel:
+    return HandModel()
+
+
+def _measurement(q: np.ndarray, v: np.ndarray, u: tuple[float, float]) -> Measurement:
+    """Both distal pads in contact at COP u along the pad, on its centre line."""
+    off = PadReading(0.0, (0.0, 0.0), False)
+    pads = (off, PadReading(1.0, (u[0], 0.0102), True), off, PadReading(1.0, (u[1], 0.0102), True))
+    return Measurement(0.0, q, v, pads)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_estimated_twist_obeys_the_grasping_constraint(hand, seed) -> None:
+    """Joint rates with J v_f + J_c v_c = G^T zeta (eq. 3-60, G about the estimated centre)
+    give back zeta (1e-12); the estimate's kinematics (one kernel call) equal
+    grasp_kinematics' (stage by stage) about that centre to 1e-14 relative, 1e-16 absolute
+    (the same compiled functions, inlined in another kernel, may round the ~1e-17
+    out-of-plane components differently; those meet zeros of the contact frames), and its
+    GQM is isotropy_3 of its H."""
+    rng = np.random.default_rng(seed)
+    q = hand.configuration((rng.uniform(-0.1, 0.1), rng.uniform(0.1, 0.3)),
+                           [-0.6 + 0.2 * rng.random(), 0.5 + 0.3 * rng.random(), -0.6 + 0.2 * rng.random(), 0.5 + 0.3 * rng.random()])
+    u = (0.01 + 0.02 * rng.random(), 0.01 + 0.02 * rng.random())
+    contacts = (PadPoint("f1_distal_pad", u[0]), PadPoint("f2_distal_pad", u[1]))
+    est0 = ObjectEstimator(hand).estimate(_measurement(q, np.zeros(hand.nv), u))
+    zeta = rng.normal(size=3) * 0.2
+    v = np.zeros(hand.nv)
+    v[hand.carriage_idx] = rng.normal(size=2) * 0.1
+    kin0 = est0.kinematics
+    v[hand.finger_idx] = np.linalg.solve(kin0.J, kin0.G.T @ zeta - kin0.J_carriage @ v[hand.carriage_idx])
+    est = ObjectEstimator(hand).estimate(_measurement(q, v, u))
+    assert est.valid
+    np.testing.assert_allclose(est.twist, zeta, atol=1e-12)
+    hand.update(q, v)
+    ref = grasp_kinematics(hand, contacts, est.kinematics.object_position)
+    for name in ("points", "rotations", "G", "J", "J_carriage", "drifts", "G_pinv"):
+        np.testing.assert_allclose(getattr(est.kinematics, name), getattr(ref, name), rtol=1e-14, atol=1e-16)
+    assert np.abs(ref.drifts[:, [0, 2]]).max() > 1e-3  # a moving grasp: the drifts matter
+    assert est.kinematics.gqm() == isotropy_3(est.kinematics.H)
