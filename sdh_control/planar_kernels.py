@@ -11,7 +11,8 @@ grasp matrix (:func:`planar_grasp_matrix`, eq. 3-43, 3-46 to 3-50), its pseudo-i
 time derivative of the grasping constraint (:func:`finger_accelerations`, eq. 3-60), the pose
 law (:func:`pose_control_accelerations`, eq. 4-21), the internal force (:func:`grip_internal`,
 eq. 4-22) and the torque side of computed torque (:func:`computed_torque_terms`, eq. 4-22).
-They take plain arrays (Pinocchio's placements and Jacobians, the contact frames) and return
+The GQM (Q2, eq. 4-4) is :func:`sdh_control.grasp.isotropy_3`, compiled in the same way and
+called from :func:`estimate_terms`. They take plain arrays (Pinocchio's placements and Jacobians, the contact frames) and return
 plain arrays; :mod:`sdh_control.grasp_kinematics`, :mod:`sdh_control.estimation` and
 :mod:`sdh_control.computed_torque` give them meaning, checks and result types. The general
 3-D forms of the thesis (the 6 x 3k grasp matrix, pseudo-inverses by SVD, point Jacobians
@@ -155,8 +156,8 @@ def planar_grasp_matrix(positions, rotations):
 
 @numba.njit(**_JIT)
 def grasp_pinv(G):
-    """Moore-Penrose inverse ``G^T (G G^T)^-1`` of a full-row-rank 3 x n matrix (n x 3), the
-    3 x 3 inverse by its adjugate. Raises ``numpy.linalg.LinAlgError`` (a ValueError) when
+    """Moore-Penrose inverse ``G^+ = G^T (G G^T)^-1`` of a full-row-rank 3 x n matrix (n x 3)
+    (the ``G^+`` of eq. 3-14, 3-81 and 4-22), the 3 x 3 inverse by its adjugate. Raises ``numpy.linalg.LinAlgError`` (a ValueError) when
     ``G G^T`` is singular or within 1e-14 of it (relative to its diagonal product), i.e. for
     coincident contacts."""
     n = G.shape[1]
