@@ -23,20 +23,17 @@ centre. Nothing here imports pybullet.
 
 from __future__ import annotations
 
-import dataclasses
-import difflib
 import functools
-import math
-import re
-import tomllib
-import typing
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, ClassVar, Union
+from typing import Any, Union
 
-import numpy as np
+from sim.loader import ConfigError, build, read_toml, to_table
+from sim.product_kinds import (
+    BallProduct, NetArrangement, NetGeometry, NetPackage, NetProduct, PendulumLink, PendulumProduct,
+)
+from sim.product_schema import Friction, ProductError, Sphere, SphereGroup, UnknownProductError, check_id
 
 __all__ = [
     "ProductError",
@@ -59,563 +56,8 @@ __all__ = [
     "load_product_file",
     "products_from_mapping",
     "product_from_mapping",
+    "product_to_mapping",
 ]
-
-_ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
-
-
-class ProductError(ValueError):
-    """Invalid product description; the message is one line naming product and field."""
-
-    def __init__(
-        self,
-        reason: str,
-        *,
-        field: str | None = None,
-        product_id: str | None = None,
-        source: str | None = None,
-    ) -> None:
-        self.reason = reason
-        self.field = field
-        self.product_id = product_id
-        self.source = source
-        msg = f"{field} {reason}" if field else reason
-        if product_id is not None:
-            msg = f"product {product_id!r}: {msg}"
-        if source is not None:
-            msg = f"{source}: {msg}"
-        super().__init__(" ".join(msg.splitlines()))
-
-    def within(
-        self,
-        prefix: str | None = None,
-        *,
-        product_id: str | None = None,
-        source: str | None = None,
-    ) -> ProductError:
-        """Copy with the field nested under ``prefix`` and the context filled in."""
-        name = self.field
-        if prefix:
-            name = f"{prefix}.{name}" if name else prefix
-        return ProductError(
-            self.reason,
-            field=name,
-            product_id=self.product_id if product_id is None else product_id,
-            source=self.source if source is None else source,
-        )
-
-
-def _check_id(product_id: Any) -> None:
-    if not isinstance(product_id, str) or not _ID_PATTERN.fullmatch(product_id):
-        raise ProductError("must be letters, digits, '_' or '-', starting with a letter or "
-                           f"digit, got {product_id!r}", field="product id")
-
-
-class UnknownProductError(ValueError):
-    """A product id that is not in the inventory; the message lists the known ids."""
-
-
-# ---------------------------------------------------------------- field validators
-
-
-def _as_float(value: Any, name: str, *, allow_zero: bool = False) -> float:
-    """``value`` as a float if it is a positive (or non-negative) finite number."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ProductError(f"must be a number, got {value!r}", field=name)
-    value = float(value)
-    if not (math.isfinite(value) and (value >= 0.0 if allow_zero else value > 0.0)):
-        what = "non-negative" if allow_zero else "positive"
-        raise ProductError(f"must be {what} and finite, got {value!r}", field=name)
-    return value
-
-
-def _positive(obj: Any, *names: str) -> None:
-    for name in names:
-        object.__setattr__(obj, name, _as_float(getattr(obj, name), name))
-
-
-def _non_negative(obj: Any, *names: str) -> None:
-    for name in names:
-        object.__setattr__(obj, name, _as_float(getattr(obj, name), name, allow_zero=True))
-
-
-def _instance(obj: Any, name: str, cls: type) -> None:
-    value = getattr(obj, name)
-    if not isinstance(value, cls):
-        raise ProductError(f"must be a {cls.__name__}, got {value!r}", field=name)
-
-
-def _text(obj: Any, name: str, *, non_empty: bool) -> None:
-    value = getattr(obj, name)
-    if not isinstance(value, str) or (non_empty and not value.strip()):
-        what = "a non-empty string" if non_empty else "a string"
-        raise ProductError(f"must be {what}, got {value!r}", field=name)
-
-
-# ---------------------------------------------------------------- building blocks
-
-
-@dataclass(frozen=True)
-class Friction:
-    """Coulomb friction coefficients of a contact pair [-].
-
-    ``mu_kinetic`` may exceed ``mu_static``: the thesis gives (0.30; 0.33) for
-    orange-orange contacts and the inventory keeps those numbers.
-    """
-
-    mu_static: float
-    mu_kinetic: float
-
-    def __post_init__(self) -> None:
-        _positive(self, "mu_static", "mu_kinetic")
-
-
-@dataclass(frozen=True)
-class Sphere:
-    """One rigid sphere with a Kelvin-Voigt contact (thesis eq. 5-1).
-
-    Attributes: ``mass_kg`` [kg], ``radius_m`` [m], ``stiffness_n_per_m`` [N/m],
-    ``damping_n_s_per_m`` [N s/m].
-    """
-
-    mass_kg: float
-    radius_m: float
-    stiffness_n_per_m: float
-    damping_n_s_per_m: float
-
-    def __post_init__(self) -> None:
-        _positive(self, "mass_kg", "radius_m", "stiffness_n_per_m", "damping_n_s_per_m")
-
-
-@dataclass(frozen=True)
-class SphereGroup:
-    """Identical spheres sharing ``total_mass_kg`` [kg] equally (the count comes from the product)."""
-
-    total_mass_kg: float
-    radius_m: float
-    stiffness_n_per_m: float
-    damping_n_s_per_m: float
-
-    def __post_init__(self) -> None:
-        _positive(self, "total_mass_kg", "radius_m", "stiffness_n_per_m", "damping_n_s_per_m")
-
-    def member(self, count: int) -> Sphere:
-        """One of ``count`` spheres sharing the group's mass."""
-        return Sphere(self.total_mass_kg / count, self.radius_m,
-                      self.stiffness_n_per_m, self.damping_n_s_per_m)
-
-
-@dataclass(frozen=True, kw_only=True)
-class _ProductBase:
-    """Fields common to every product; subclasses add the kind-specific geometry."""
-
-    kind: ClassVar[str] = ""
-    product_id: str
-    name: str
-    description: str
-    gripper_friction: Friction
-
-    def __post_init__(self) -> None:
-        _check_id(self.product_id)
-        try:
-            _text(self, "name", non_empty=True)
-            _text(self, "description", non_empty=False)
-            _instance(self, "gripper_friction", Friction)
-            self._validate()
-        except ProductError as err:
-            raise err.within(product_id=self.product_id) from None
-
-    def _validate(self) -> None:  # pragma: no cover - overridden
-        raise NotImplementedError
-
-    @property
-    def grip_body(self) -> Sphere:
-        """The sphere the fingers hold."""
-        raise NotImplementedError
-
-    @property
-    def grip_mass_kg(self) -> float:
-        """Mass of the gripped body alone [kg]."""
-        return self.grip_body.mass_kg
-
-    @property
-    def grip_radius_m(self) -> float:
-        """Radius of the gripped body [m]."""
-        return self.grip_body.radius_m
-
-    @property
-    def grip_stiffness_n_per_m(self) -> float:
-        """Contact stiffness of the gripped body [N/m]."""
-        return self.grip_body.stiffness_n_per_m
-
-    @property
-    def grip_damping_n_s_per_m(self) -> float:
-        """Contact damping of the gripped body [N s/m]."""
-        return self.grip_body.damping_n_s_per_m
-
-    @property
-    def evaluation_mass_kg(self) -> float:
-        """Mass the gripper ultimately lifts [kg]: the whole item (every part leaves the floor)."""
-        return self.mass_kg  # type: ignore[attr-defined]
-
-
-# ---------------------------------------------------------------- ball
-
-
-@dataclass(frozen=True, kw_only=True)
-class BallProduct(_ProductBase):
-    """A single soft ball (the thesis' non-packed deformable items)."""
-
-    kind: ClassVar[str] = "ball"
-    mass_kg: float
-    radius_m: float
-    stiffness_n_per_m: float
-    damping_n_s_per_m: float
-
-    def _validate(self) -> None:
-        _positive(self, "mass_kg", "radius_m", "stiffness_n_per_m", "damping_n_s_per_m")
-
-    @property
-    def grip_body(self) -> Sphere:
-        return Sphere(self.mass_kg, self.radius_m, self.stiffness_n_per_m, self.damping_n_s_per_m)
-
-
-# ---------------------------------------------------------------- pendulum
-
-
-@dataclass(frozen=True)
-class PendulumLink:
-    """Free revolute joint (axis = plane normal) at ``parent``'s centre carrying ``child``.
-
-    Body indices refer to :meth:`PendulumProduct.bodies`; ``length_m`` [m] is the fixed
-    centre-to-centre distance.
-    """
-
-    parent: int
-    child: int
-    length_m: float
-
-
-@dataclass(frozen=True, kw_only=True)
-class PendulumProduct(_ProductBase):
-    """A gripped ball with chains of balls hanging from it by free revolute joints.
-
-    ``branches_m[i]`` lists the centre distances of chain i: its first ball hangs from the
-    gripped ball's centre, each next one from the previous ball's centre. All hanging balls
-    share ``hanging_balls.total_mass_kg``. ``mutual_contacts`` says whether the product's
-    own balls collide with one another (the floor is always touched).
-    """
-
-    kind: ClassVar[str] = "pendulum"
-    grip_ball: Sphere
-    hanging_balls: SphereGroup
-    branches_m: tuple[tuple[float, ...], ...]
-    mutual_contacts: bool
-
-    def _validate(self) -> None:
-        _instance(self, "grip_ball", Sphere)
-        _instance(self, "hanging_balls", SphereGroup)
-        if not isinstance(self.mutual_contacts, bool):
-            raise ProductError(f"must be true or false, got {self.mutual_contacts!r}",
-                               field="mutual_contacts")
-        branches = self.branches_m
-        if not isinstance(branches, (tuple, list)) or not branches:
-            raise ProductError(f"must be a non-empty list of lists of lengths, got {branches!r}",
-                               field="branches_m")
-        checked = []
-        r_grip, r_hang = self.grip_ball.radius_m, self.hanging_balls.radius_m
-        for i, chain in enumerate(branches):
-            if not isinstance(chain, (tuple, list)) or not chain:
-                raise ProductError(f"must be a non-empty list of lengths, got {chain!r}",
-                                   field=f"branches_m[{i}]")
-            lengths = []
-            for j, value in enumerate(chain):
-                name = f"branches_m[{i}][{j}]"
-                length = _as_float(value, name)
-                reach = (r_grip if j == 0 else r_hang) + r_hang
-                if length <= reach:
-                    raise ProductError(
-                        f"must exceed the joined balls' radii sum {reach!r} m, got {length!r}",
-                        field=name)
-                lengths.append(length)
-            checked.append(tuple(lengths))
-        object.__setattr__(self, "branches_m", tuple(checked))
-
-    @property
-    def hanging_count(self) -> int:
-        """Number of hanging balls."""
-        return sum(len(chain) for chain in self.branches_m)
-
-    @property
-    def hanging_ball(self) -> Sphere:
-        """One hanging ball (they are identical)."""
-        return self.hanging_balls.member(self.hanging_count)
-
-    @property
-    def mass_kg(self) -> float:
-        """Total mass [kg]."""
-        return self.grip_ball.mass_kg + self.hanging_balls.total_mass_kg
-
-    @property
-    def grip_body(self) -> Sphere:
-        return self.grip_ball
-
-    def bodies(self) -> tuple[Sphere, ...]:
-        """Body 0 is the gripped ball, then the hanging balls chain by chain, top to bottom."""
-        return (self.grip_ball,) + (self.hanging_ball,) * self.hanging_count
-
-    def links(self) -> tuple[PendulumLink, ...]:
-        """The revolute links, in :meth:`bodies` order."""
-        out = []
-        child = 1
-        for chain in self.branches_m:
-            parent = 0
-            for length in chain:
-                out.append(PendulumLink(parent, child, length))
-                parent, child = child, child + 1
-        return tuple(out)
-
-
-# ---------------------------------------------------------------- net
-
-
-@dataclass(frozen=True)
-class NetPackage:
-    """The net: nodes sharing ``total_mass_kg`` [kg], joined by spring-damper links.
-
-    ``node_radius_m`` [m]; ``node_spacing_m`` [m] is the arc-length spacing of the nodes
-    along the loop (chords are at most that); ``stiffness_n_per_m`` / ``damping_n_s_per_m``
-    are the nodes' contact law; ``link_stiffness_n_per_m`` [N/m] and
-    ``link_damping_n_s_per_m`` [N s/m] are the links' (rest length from the layout).
-    """
-
-    total_mass_kg: float
-    node_radius_m: float
-    node_spacing_m: float
-    stiffness_n_per_m: float
-    damping_n_s_per_m: float
-    link_stiffness_n_per_m: float
-    link_damping_n_s_per_m: float
-
-    def __post_init__(self) -> None:
-        _positive(self, "total_mass_kg", "node_radius_m", "node_spacing_m", "stiffness_n_per_m",
-                  "damping_n_s_per_m", "link_stiffness_n_per_m", "link_damping_n_s_per_m")
-
-
-@dataclass(frozen=True)
-class NetArrangement:
-    """How the oranges lie in the net at rest.
-
-    ``rows``: oranges per row, top to bottom; row 0 is the single gripped orange, the
-    other rows form the bag (centres ``2 r + orange_gap_m`` apart in a row, rows stacked
-    hexagonally where their counts differ by an odd number, squarely otherwise).
-    The net is a closed loop of nodes around the bag, ``net_clearance_m`` [m] or a little
-    more (so that the spacing comes out exact) off the oranges. The gripped orange is tied
-    by two links from its centre to the two top loop nodes, whose midpoint lies
-    ``neck_length_m`` [m] below its centre.
-    """
-
-    rows: tuple[int, ...]
-    orange_gap_m: float
-    net_clearance_m: float
-    neck_length_m: float
-
-    def __post_init__(self) -> None:
-        rows = self.rows
-        if (not isinstance(rows, (tuple, list)) or len(rows) < 2
-                or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in rows)):
-            raise ProductError(f"must list at least two positive integer row counts, got {rows!r}",
-                               field="rows")
-        if rows[0] != 1:
-            raise ProductError(f"must start with 1 (the single gripped orange), got {list(rows)!r}",
-                               field="rows")
-        object.__setattr__(self, "rows", tuple(rows))
-        _non_negative(self, "orange_gap_m", "net_clearance_m")
-        _positive(self, "neck_length_m")
-
-
-@dataclass(frozen=True, eq=False)
-class NetGeometry:
-    """Rest layout of a net product in the product frame (planar ``(x, z)`` [m]).
-
-    Orange 0 is the gripped one, at the origin; the others row by row, left to right.
-    Node k is joined to node k+1 (cyclically) by ``loop_links[k]``; ``tie_nodes`` are the
-    two nodes tied to orange 0's centre.
-    """
-
-    orange_centres_m: np.ndarray
-    node_centres_m: np.ndarray
-    loop_links: tuple[tuple[int, int], ...]
-    loop_rest_lengths_m: np.ndarray
-    tie_nodes: tuple[int, int]
-    tie_rest_lengths_m: np.ndarray
-
-
-@dataclass(frozen=True, kw_only=True)
-class NetProduct(_ProductBase):
-    """Oranges (``contents``) in a net (``package``); the fingers hold the top orange.
-
-    ``item_friction`` applies between oranges and between oranges and net nodes.
-    """
-
-    kind: ClassVar[str] = "net"
-    contents: SphereGroup
-    package: NetPackage
-    arrangement: NetArrangement
-    item_friction: Friction
-    _geometry: NetGeometry = field(init=False, repr=False, compare=False)
-
-    def _validate(self) -> None:
-        _instance(self, "contents", SphereGroup)
-        _instance(self, "package", NetPackage)
-        _instance(self, "arrangement", NetArrangement)
-        _instance(self, "item_friction", Friction)
-        object.__setattr__(self, "_geometry", _net_geometry(
-            self.contents.radius_m, self.package.node_radius_m,
-            self.package.node_spacing_m, self.arrangement))
-
-    def geometry(self) -> NetGeometry:
-        """Rest layout of oranges, nodes and links (computed once, on construction)."""
-        return self._geometry
-
-    @property
-    def orange_count(self) -> int:
-        """Number of oranges, the gripped one included."""
-        return sum(self.arrangement.rows)
-
-    @property
-    def node_count(self) -> int:
-        """Number of net nodes."""
-        return len(self._geometry.node_centres_m)
-
-    @property
-    def orange(self) -> Sphere:
-        """One orange (they are identical)."""
-        return self.contents.member(self.orange_count)
-
-    @property
-    def node(self) -> Sphere:
-        """One net node."""
-        p = self.package
-        return Sphere(p.total_mass_kg / self.node_count, p.node_radius_m,
-                      p.stiffness_n_per_m, p.damping_n_s_per_m)
-
-    @property
-    def mass_kg(self) -> float:
-        """Total mass, contents plus package [kg]."""
-        return self.contents.total_mass_kg + self.package.total_mass_kg
-
-    @property
-    def grip_body(self) -> Sphere:
-        return self.orange
-
-
-def _convex_hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise hull vertices (Andrew's monotone chain; collinear points dropped)."""
-    pts = sorted({(round(x, 12), round(z, 12)) for x, z in points})
-    if len(pts) <= 2:
-        return np.array(pts, dtype=float)
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    upper: list = []
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1], dtype=float)
-
-
-def _net_geometry(r_orange: float, r_node: float, spacing: float,
-                  arr: NetArrangement) -> NetGeometry:
-    pitch = 2.0 * r_orange + arr.orange_gap_m
-    # Bag oranges (rows 1..), row 1 at z = 0 for now.
-    bag = []
-    z = 0.0
-    for i, count in enumerate(arr.rows[1:], start=1):
-        if i > 1:
-            odd = (arr.rows[i - 1] - count) % 2 == 1
-            z -= pitch * math.sqrt(3.0) / 2.0 if odd else pitch
-        bag.extend(((j - (count - 1) / 2.0) * pitch, z) for j in range(count))
-    bag_arr = np.array(bag, dtype=float)
-
-    hull = _convex_hull(bag_arr)
-    # Start at the rightmost of the topmost vertices, keep counter-clockwise order.
-    top_z = hull[:, 1].max()
-    start = max((k for k in range(len(hull)) if hull[k, 1] > top_z - 1e-12),
-                key=lambda k: hull[k, 0])
-    hull = np.roll(hull, -start, axis=0)
-    m = len(hull)
-    edges = [hull[(k + 1) % m] - hull[k] for k in range(m)] if m > 1 else []
-    hull_perimeter = float(sum(np.hypot(*e) for e in edges))
-
-    offset_min = r_orange + r_node + arr.net_clearance_m
-    n_nodes = max(3, math.ceil((hull_perimeter + 2.0 * math.pi * offset_min) / spacing - 1e-9))
-    offset = (n_nodes * spacing - hull_perimeter) / (2.0 * math.pi)
-
-    # Offset curve as pieces: arc at vertex k (from normal k-1 to normal k), then edge k.
-    pieces: list[tuple] = []
-    if m == 1:
-        pieces.append(("arc", hull[0], math.pi / 2.0, 2.0 * math.pi))
-    else:
-        normals = [np.array([e[1], -e[0]]) / np.hypot(*e) for e in edges]
-        for k in range(m):
-            a0 = math.atan2(normals[k - 1][1], normals[k - 1][0])
-            a1 = math.atan2(normals[k][1], normals[k][0])
-            pieces.append(("arc", hull[k], a0, (a1 - a0) % (2.0 * math.pi)))
-            pieces.append(("seg", hull[k] + offset * normals[k], hull[(k + 1) % m] + offset * normals[k]))
-
-    def length(piece: tuple) -> float:
-        return offset * piece[3] if piece[0] == "arc" else float(np.hypot(*(piece[2] - piece[1])))
-
-    lengths = [length(p) for p in pieces]
-    perimeter = sum(lengths)
-
-    def point(t: float) -> np.ndarray:
-        t %= perimeter
-        for piece, seg_len in zip(pieces, lengths):
-            if t <= seg_len or piece is pieces[-1]:
-                if piece[0] == "arc":
-                    ang = piece[2] + t / offset
-                    return piece[1] + offset * np.array([math.cos(ang), math.sin(ang)])
-                return piece[1] + (piece[2] - piece[1]) * (t / seg_len)
-            t -= seg_len
-        raise AssertionError("unreachable")
-
-    # Arc-length position of the top of the loop on the symmetry axis x = 0.
-    if m >= 2 and abs(hull[1, 1] - hull[0, 1]) < 1e-12:
-        t_top = lengths[0] + hull[0, 0]  # along the horizontal top edge
-    else:
-        t_top = offset * ((math.pi / 2.0 - pieces[0][2]) % (2.0 * math.pi))
-    nodes = np.array([point(t_top + spacing * (k + 0.5)) for k in range(n_nodes)])
-
-    tie = (0, n_nodes - 1)
-    mouth_z = 0.5 * (nodes[tie[0], 1] + nodes[tie[1], 1])
-    shift = np.array([0.0, -arr.neck_length_m - mouth_z])
-    nodes = nodes + shift
-    oranges = np.vstack([np.zeros((1, 2)), bag_arr + shift])
-
-    node_gap = np.hypot(*nodes.T).min() - (r_orange + r_node)
-    orange_gap = np.hypot(*oranges[1:].T).min() - 2.0 * r_orange
-    if node_gap < -1e-12 or orange_gap < -1e-12:
-        raise ProductError(
-            f"is too short: the gripped orange would overlap the "
-            f"{'net' if node_gap < orange_gap else 'bag oranges'}, got {arr.neck_length_m!r}",
-            field="arrangement.neck_length_m")
-
-    links = tuple((k, (k + 1) % n_nodes) for k in range(n_nodes))
-    rest = np.array([np.hypot(*(nodes[b] - nodes[a])) for a, b in links])
-    tie_rest = np.hypot(*nodes[list(tie)].T)
-    for arr_ in (oranges, nodes, rest, tie_rest):
-        arr_.setflags(write=False)
-    return NetGeometry(oranges, nodes, links, rest, tie, tie_rest)
-
 
 # ---------------------------------------------------------------- parsing
 
@@ -626,54 +68,12 @@ PRODUCT_KINDS: dict[str, type] = {cls.kind: cls for cls in (BallProduct, Pendulu
 """Product classes by their TOML ``kind``."""
 
 
-def _convert(hint: Any, value: Any, name: str) -> Any:
-    """TOML value -> constructor argument (tables to dataclasses, lists to tuples)."""
-    if dataclasses.is_dataclass(hint):
-        if not isinstance(value, Mapping):
-            raise ProductError(f"must be a table, got {value!r}", field=name)
-        return _construct(hint, value, name)
-    origin = typing.get_origin(hint)
-    if origin is tuple and isinstance(value, list):
-        (inner, _ellipsis) = typing.get_args(hint)
-        return tuple(_convert(inner, v, f"{name}[{i}]") for i, v in enumerate(value))
-    return value
-
-
-def _construct(cls: type, table: Mapping[str, Any], prefix: str | None,
-               given: Mapping[str, Any] | None = None) -> Any:
-    """``cls(**table)`` with strict field checks; ``given`` supplies fields not in the table."""
-    given = dict(given or {})
-    hints = typing.get_type_hints(cls)
-    fields = [f for f in dataclasses.fields(cls) if f.init and f.name not in given]
-    known = [f.name for f in fields]
-
-    def qualified(name: str) -> str:
-        return f"{prefix}.{name}" if prefix else name
-
-    for key in table:
-        if key not in known:
-            close = difflib.get_close_matches(str(key), known, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ProductError(f"is not a known field{hint}; known fields: {', '.join(known)}",
-                               field=qualified(str(key)))
-    for f in fields:
-        if f.name not in table and f.default is dataclasses.MISSING:
-            raise ProductError("is missing", field=qualified(f.name))
-    kwargs = {f.name: _convert(hints[f.name], table[f.name], qualified(f.name))
-              for f in fields if f.name in table}
-    kwargs.update(given)
-    try:
-        return cls(**kwargs)
-    except ProductError as err:
-        raise err.within(prefix) from None
-
-
 def product_from_mapping(product_id: str, table: Mapping[str, Any]) -> Product:
     """Build one product from a TOML-like table (``kind`` plus the class' fields).
 
     Raises :class:`ProductError` on a missing, unknown or invalid field or kind.
     """
-    _check_id(product_id)
+    check_id(product_id)
     if not isinstance(table, Mapping):
         raise ProductError(f"must be a table, got {table!r}", product_id=product_id)
     kind = table.get("kind")
@@ -685,9 +85,14 @@ def product_from_mapping(product_id: str, table: Mapping[str, Any]) -> Product:
                            field="kind", product_id=product_id)
     body = {k: v for k, v in table.items() if k != "kind"}
     try:
-        return _construct(cls, body, None, given={"product_id": product_id})
+        return build(cls, body, given={"product_id": product_id}, error=ProductError)
     except ProductError as err:
         raise err.within(product_id=product_id) from None
+
+
+def product_to_mapping(product: Product) -> dict[str, Any]:
+    """The inverse of :func:`product_from_mapping`: ``kind`` and the fields as TOML tables."""
+    return {"kind": product.kind, **to_table(product, exclude=("product_id",))}
 
 
 def products_from_mapping(data: Mapping[str, Any], *, source: str | None = None) -> dict[str, Product]:
@@ -710,21 +115,18 @@ def load_product_file(path: str | Path) -> dict[str, Product]:
     Raises ValueError (:class:`ProductError`) naming the path if the file is missing,
     unreadable, not TOML, or describes a bad product.
     """
-    path = Path(path)
     try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except OSError as err:
-        raise ProductError(f"cannot read product file: {err.strerror or err}", source=str(path)) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise ProductError(f"invalid TOML: {err}", source=str(path)) from None
+        data = read_toml(path, "product file")
+    except ConfigError as err:
+        reason = err.reason.replace("cannot read it", "cannot read product file", 1)
+        raise ProductError(reason, source=str(path)) from None
     return products_from_mapping(data, source=str(path))
 
 
 @functools.lru_cache(maxsize=1)
 def _shipped_inventory() -> dict[str, Product]:
-    resource = resources.files("sim").joinpath("data").joinpath("inventory.toml")
-    data = tomllib.loads(resource.read_text(encoding="utf-8"))
+    with resources.as_file(resources.files("sim").joinpath("data").joinpath("inventory.toml")) as path:
+        data = read_toml(path, "inventory")
     return products_from_mapping(data, source="sim/data/inventory.toml")
 
 
