@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 from sdh_control.computed_torque import CTGains, ObjectModel
+from sdh_control.extremum_seeking import ESCParams
 from sdh_control.tactile import SlipFilterParams
 from sdh_control.validation import require_nonnegative, require_positive
 
@@ -14,6 +16,12 @@ __all__ = ["ControllerConfig"]
 @dataclass(frozen=True)
 class ControllerConfig:
     """Parameters of the hand-side controller (units in brackets).
+
+    Flat, as a driver sets them; the parameters of the parts (:attr:`ct_gains`,
+    :attr:`esc_params`, :attr:`slip_filter_params`) are built from them here, once, and
+    their defaults are the parts' own (one default per parameter). In the simulator the
+    control rate is the run's: :class:`sim.config.ScenarioConfig` requires
+    ``rate_hz == 1 / dt_s`` and :func:`sim.run_config.resolve` sets it so.
 
     Attributes
     ----------
@@ -38,18 +46,18 @@ class ControllerConfig:
         4.1 N but the 0.5 kg ball is lost (docs/results.md).
     """
 
-    kp: float = 100.0
-    kd: float = 500.0
-    gamma: float = 70.0
-    fn_init_n: float = 2.45
+    kp: float = CTGains.kp
+    kd: float = CTGains.kd
+    gamma: float = ESCParams.gamma_n_per_m
+    fn_init_n: float = ESCParams.fn_init_n
     constant_force_n: float | None = None
     gamma_load: float = 150.0
     mass_rate: float = 100.0
     mass_rate_load: float = 150.0
     slip_on_m_s: float = 0.005
     slip_off_m_s: float = 0.001
-    slip_cutoff_hz: float = 250.0
-    rate_hz: float = 2000.0
+    slip_cutoff_hz: float = SlipFilterParams.cutoff_hz
+    rate_hz: float = SlipFilterParams.rate_hz
     nominal: ObjectModel = field(default_factory=ObjectModel)
     compensate_finger_squeeze: bool = True
     close_speed_rad_s: float = 0.6
@@ -58,16 +66,13 @@ class ControllerConfig:
     load_mass_always: bool = True
 
     def __post_init__(self) -> None:
-        CTGains(self.kp, self.kd)
-        require_nonnegative(self.gamma, "gamma")
-        require_positive(self.fn_init_n, "fn_init_n")
+        self.ct_gains, self.esc_params  # validate kp, kd, gamma, fn_init_n
         require_positive(self.rate_hz, "rate_hz")
         require_positive(self.slip_cutoff_hz, "slip_cutoff_hz")
-        if self.slip_cutoff_hz >= 0.5 * self.rate_hz:
-            raise ValueError(
-                f"slip_cutoff_hz ({self.slip_cutoff_hz:g} Hz) must be below the Nyquist frequency "
-                f"of the control rate ({0.5 * self.rate_hz:g} Hz at rate_hz {self.rate_hz:g})"
-            )
+        try:
+            self.slip_filter_params  # the Nyquist rule lives in SlipFilterParams
+        except ValueError as err:
+            raise ValueError(f"slip_cutoff_hz ({self.slip_cutoff_hz:g} Hz) at rate_hz {self.rate_hz:g}: {err}") from None
         if self.constant_force_n is not None:
             require_positive(self.constant_force_n, "constant_force_n")
         for name in ("gamma_load", "mass_rate", "mass_rate_load", "close_kd"):
@@ -76,10 +81,24 @@ class ControllerConfig:
             require_positive(getattr(self, name), name)
         if self.slip_off_m_s >= self.slip_on_m_s:
             raise ValueError("slip_off_m_s must be below slip_on_m_s")
-        SlipFilterParams(self.slip_cutoff_hz, self.rate_hz)
         if not isinstance(self.nominal, ObjectModel):
             raise ValueError("nominal must be an ObjectModel")
 
     @property
     def dt_s(self) -> float:
         return 1.0 / self.rate_hz
+
+    @cached_property
+    def ct_gains(self) -> CTGains:
+        """The computed-torque gains."""
+        return CTGains(self.kp, self.kd)
+
+    @cached_property
+    def esc_params(self) -> ESCParams:
+        """The extremum-seeking parameters (move-mode gain and initial reference)."""
+        return ESCParams(self.gamma, self.fn_init_n)
+
+    @cached_property
+    def slip_filter_params(self) -> SlipFilterParams:
+        """The slip low-pass at the control rate."""
+        return SlipFilterParams(self.slip_cutoff_hz, self.rate_hz)

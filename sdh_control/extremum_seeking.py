@@ -26,11 +26,12 @@ class ESCParams:
     Attributes
     ----------
     gamma_n_per_m: adaptation gain [N/m] (slip in m/s -> force rate in N/s); thesis 10..90,
-        best 50 on the nominal ball.
+        best 50 on the nominal ball (its setting: the ``thesis`` preset of ``sim``); 70 here,
+        the default controller's (with the load phase and the mass estimate).
     fn_init_n: initial reference [N] (2.45: m_nom g / mu_nom of the nominal ball).
     """
 
-    gamma_n_per_m: float = 50.0
+    gamma_n_per_m: float = 70.0
     fn_init_n: float = 2.45
 
     def __post_init__(self) -> None:

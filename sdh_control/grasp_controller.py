@@ -28,12 +28,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from sdh_control.config import ControllerConfig
-from sdh_control.computed_torque import ComputedTorque, CTGains, CTResult, max_grip_force
+from sdh_control.computed_torque import ComputedTorque, CTResult, max_grip_force
 from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator
-from sdh_control.extremum_seeking import ESCParams, ExtremumSeeking
+from sdh_control.extremum_seeking import ExtremumSeeking
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel
-from sdh_control.tactile import SlipFilter, SlipFilterParams
+from sdh_control.tactile import SlipFilter
 
 __all__ = ["ControlOutput", "GraspController", "GRASP_MODES"]
 
@@ -79,12 +79,11 @@ class GraspController:
         self.model = model
         self.config = ControllerConfig() if config is None else config
         c = self.config
-        self.ct = ComputedTorque(model, c.nominal, CTGains(c.kp, c.kd), c.compensate_finger_squeeze)
-        self.esc = ExtremumSeeking(ESCParams(c.gamma, c.fn_init_n))
+        self.ct = ComputedTorque(model, c.nominal, c.ct_gains, c.compensate_finger_squeeze)
+        self.esc = ExtremumSeeking(c.esc_params)
         self.mass = MassAdaptation(c.nominal.mass_kg, c.mass_rate)
         self.estimator = ObjectEstimator(model)
-        params = SlipFilterParams(c.slip_cutoff_hz, c.rate_hz)
-        self._slip = [SlipFilter(params) for _ in range(4)]
+        self._slip = [SlipFilter(c.slip_filter_params) for _ in range(4)]
         self._effort = model.limits.effort_nm
         self._fi = model.finger_idx
         self._q_ref: np.ndarray | None = None

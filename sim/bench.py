@@ -35,20 +35,19 @@ import resource
 import statistics
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Sequence
 
+from sim.batch import run_batch
 from sim.cli import one_line
 
 __all__ = ["main", "run", "measure_loop", "measure_io_floor", "measure_rtf", "measure_sweep"]
 
 
 def _pick(product: str, dt_s: float, time_stages: bool = False):
-    from sim.products import get_product
-    from sim.config import ScenarioConfig
+    from sim.run_config import resolve
     from sim.scenario import run_scenario
 
-    return run_scenario(ScenarioConfig(product=get_product(product), dt_s=dt_s), time_stages=time_stages)
+    return run_scenario(resolve({"product": product, "dt_s": dt_s}), time_stages=time_stages)
 
 
 def measure_loop(repeats: int = 3) -> dict[str, Any]:
@@ -187,8 +186,7 @@ def measure_sweep(workers: Sequence[int], runs: int = 4) -> dict[str, float]:
     out: dict[str, float] = {}
     for n in workers:
         t0 = time.perf_counter()
-        with ProcessPoolExecutor(max_workers=n) as ex:
-            list(ex.map(_sweep_job, range(runs)))
+        run_batch(_sweep_job, range(runs), lambda i, r: None, workers=n)
         out[str(n)] = runs / ((time.perf_counter() - t0) / 60.0)
     return out
 

@@ -23,9 +23,11 @@ class ScenarioConfig:
     Attributes
     ----------
     product: the (true) item.
-    controller: the hand-side controller's parameters (its ``rate_hz`` is set to ``1/dt_s``).
+    controller: the hand-side controller's parameters; it runs once per physics step, so its
+        ``rate_hz`` must be ``1 / dt_s`` (checked here, never rewritten: build a run with
+        :func:`sim.run_config.resolve` or change its step with :meth:`with_step`).
     sequence: the pick's phases (:class:`~sdh_control.sequencer.SequenceConfig`).
-    dt_s: physics and control step [s].
+    dt_s: physics and control step [s] (default: the controller's default period).
     mu_static, mu_kinetic: gripper-item friction (default: the product's).
     presettle_s: time the item gets to come to rest before the scenario's clock starts [s].
     ground_truth_estimate: feed the simulator's true object position to the controller
@@ -36,7 +38,7 @@ class ScenarioConfig:
     product: Product
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     sequence: SequenceConfig = field(default_factory=SequenceConfig)
-    dt_s: float = 0.0005
+    dt_s: float = 1.0 / ControllerConfig.rate_hz
     mu_static: float | None = None
     mu_kinetic: float | None = None
     presettle_s: float = 0.3
@@ -49,14 +51,11 @@ class ScenarioConfig:
             raise ValueError("controller must be a ControllerConfig")
         if not isinstance(self.sequence, SequenceConfig):
             raise ValueError("sequence must be a SequenceConfig")
-        rate = 1.0 / self.dt_s
-        if self.controller.slip_cutoff_hz >= 0.5 * rate:
+        if self.controller.rate_hz != 1.0 / self.dt_s:
             raise ValueError(
-                f"dt_s = {self.dt_s:g} s puts the {self.controller.slip_cutoff_hz:g} Hz slip cut-off at or above "
-                f"the Nyquist frequency; use dt_s < {0.5 / self.controller.slip_cutoff_hz:g} s"
+                f"controller.rate_hz ({self.controller.rate_hz:g} Hz) must be 1/dt_s ({1.0 / self.dt_s:g} Hz): "
+                "the controller runs once per physics step (ScenarioConfig.with_step sets both)"
             )
-        if self.controller.rate_hz != rate:
-            object.__setattr__(self, "controller", dataclasses.replace(self.controller, rate_hz=rate))
         for name in ("mu_static", "mu_kinetic"):
             if getattr(self, name) is not None:
                 require_positive(getattr(self, name), name)
@@ -71,6 +70,12 @@ class ScenarioConfig:
             mu_static=gf.mu_static if self.mu_static is None else self.mu_static,
             mu_kinetic=gf.mu_kinetic if self.mu_kinetic is None else self.mu_kinetic,
         )
+
+    def with_step(self, dt_s: float) -> "ScenarioConfig":
+        """A copy with the physics step ``dt_s`` [s] and the controller's rate ``1 / dt_s``
+        (the slip filter's Nyquist rule, in the controller's config, applies)."""
+        WorldConfig(dt_s=dt_s)
+        return dataclasses.replace(self, dt_s=dt_s, controller=dataclasses.replace(self.controller, rate_hz=1.0 / dt_s))
 
     def with_controller(self, **changes) -> "ScenarioConfig":
         """A copy with some controller parameters changed (e.g. ``gamma=70``)."""

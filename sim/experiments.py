@@ -18,8 +18,10 @@ E8     pendulum with excitation, gamma 50 (Fig. 6-22)
 INV    every product with our default settings and with the thesis' (held, peak f_n,ref, excess)
 =====  =====================================================================================
 
-The thesis runs use the thesis' settings (``sim.pick.THESIS_SETTINGS``: gamma 50, Kp 100,
-Kd 500, no load phase, no mass estimate); E5 to E8 also run our defaults for comparison.
+The thesis runs use the thesis' settings (the ``thesis`` preset, ``sim/data/presets/thesis.toml``:
+gamma 50, Kp 100, Kd 500, no load phase, no mass estimate); E5 to E8 also run our defaults for
+comparison. Every run is resolved by :func:`sim.run_config.resolve` and run by
+:func:`sim.batch.run_batch` (the sweeps' pool).
 """
 
 from __future__ import annotations
@@ -28,7 +30,6 @@ import json
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -36,28 +37,32 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from sim.batch import run_batch
 from sim.cli import InputError, OneLineParser
-from sim.metrics import grasped_mask, item_bounds, run_metrics
 from sim.config import ScenarioConfig
+from sim.metrics import grasped_mask, item_bounds, run_metrics
+from sim.results_store import sweep_results
+from sim.run_config import resolve
 from sim.scenario import RunResult, run_scenario
-from sim.sweep import build_config
+from sim.sweep_file import load_sweep
+from sim.sweep_runner import run_sweep
+from sim.sweep_table import gqm_table
 
 __all__ = ["EXPERIMENTS", "main", "run_experiment"]
 
 
 def _config(product: str, *, thesis: bool, excite: bool = False, mu_static: float | None = None,
             mu_kinetic: float | None = None, **ctl: Any) -> ScenarioConfig:
-    """One run's configuration, assembled and validated as a sweep's (:func:`sim.sweep.build_config`)."""
-    return build_config({"product": product, "thesis": thesis, "excite": excite, "mu_static": mu_static,
+    """One run's configuration, resolved as a sweep's (:func:`sim.run_config.resolve`)."""
+    return resolve({"product": product, "thesis": thesis, "excite": excite, "mu_static": mu_static,
                          "mu_kinetic": mu_kinetic, **ctl})
 
 
 def _run_many(configs: dict[str, ScenarioConfig], workers: int) -> dict[str, RunResult]:
     names = list(configs)
-    if workers <= 1 or len(names) == 1:
-        return {n: run_scenario(configs[n]) for n in names}
-    with ProcessPoolExecutor(max_workers=min(workers, len(names))) as ex:
-        return dict(zip(names, ex.map(run_scenario, [configs[n] for n in names])))
+    results: dict[int, RunResult] = {}
+    run_batch(run_scenario, [configs[n] for n in names], results.__setitem__, workers=min(workers, len(names)))
+    return {n: results[i] for i, n in enumerate(names)}
 
 
 def _save(fig: Figure, path: Path) -> Path:
@@ -142,8 +147,6 @@ def _markdown(rows: list[dict[str, Any]]) -> str:
 
 # ---------------------------------------------------------------- sweep experiments
 def _sweep(name: str, out: Path, workers: int, progress) -> list[dict[str, Any]]:
-    from sim.sweep import load_sweep, run_sweep, sweep_results
-
     sweep = load_sweep(name)
     results_path = out / "results.jsonl"
 
@@ -184,8 +187,6 @@ def _heatmaps(rows: list[dict[str, Any]], path: Path, title: str) -> dict[str, A
 
 
 def e1(out: Path, workers: int, progress) -> dict[str, Any]:
-    from sim.sweep import gqm_table
-
     recs = _sweep("e1_gains", out, workers, progress)
     rows = gqm_table(recs)
     best = _heatmaps(rows, out / "e1_heatmaps.png", "E1: nominal ball, mu_stat 2.0, constant 4.91 N")
@@ -203,8 +204,6 @@ def e1(out: Path, workers: int, progress) -> dict[str, Any]:
 
 
 def e2(out: Path, workers: int, progress) -> dict[str, Any]:
-    from sim.sweep import gqm_table
-
     recs = _sweep("e2_balls", out, workers, progress)
     by_product: dict[str, list] = {}
     for r in recs:

@@ -96,6 +96,8 @@ def coerce(hint: Any, value: Any, name: str, *, finite: bool = False, error: typ
     if optional and (value is None or (isinstance(value, str) and value.lower() == "none")):
         return None
     if dataclasses.is_dataclass(inner):
+        if isinstance(value, inner):
+            return value
         if not isinstance(value, Mapping):
             raise error(f"must be a table, got {value!r}", field=name)
         return build(inner, value, prefix=name, error=error)

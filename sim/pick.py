@@ -13,23 +13,23 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from sdh_control.config import ControllerConfig
-from sdh_control.sequencer import SequenceConfig
 from sim.cli import InputError, OneLineParser, one_line
-from sim.metrics import item_bounds, run_metrics
-from sim.products import Product, get_product, load_inventory, load_product_file
 from sim.config import ScenarioConfig
+from sim.metrics import item_bounds, run_metrics
+from sim.products import load_inventory, load_product_file
+from sim.run_config import load_config, resolve, save_config
 from sim.scenario import RunResult, run_scenario
 
-__all__ = ["main", "run", "summary_text", "build_parser", "THESIS_SETTINGS"]
-
-#: the thesis' own choice (chapter 6): gamma 50, Kp 100, Kd 500, no load phase, no mass estimate
-THESIS_SETTINGS = dict(gamma=50.0, kp=100.0, kd=500.0, mass_rate=0.0, mass_rate_load=0.0)
+__all__ = ["main", "run", "config_of", "summary_text", "build_parser"]
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(prog="python -m sim.pick", description="Pick and place one item with the simulated SDH.")
-    p.add_argument("--product", default="nominal_ball", help="product id (default nominal_ball)")
+    p.add_argument("--config", type=Path, metavar="PATH",
+                   help="run file written by --save-config: rerun that run (options given here change it)")
+    p.add_argument("--save-config", type=Path, metavar="PATH",
+                   help="write the run's full configuration to this new TOML file (never overwrites)")
+    p.add_argument("--product", help="product id (default nominal_ball, or the one product of --product-file)")
     p.add_argument("--product-file", type=Path, help="TOML file with your own products")
     p.add_argument("--list-products", action="store_true", help="list the products and exit")
     p.add_argument("--gamma", type=float, help="extremum-seeking gain [N/m] (default 70)")
@@ -43,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the thesis' settings: gamma 50, Kp 100, Kd 500, no load phase, no mass estimate")
     p.add_argument("--mu-static", type=float, help="gripper-item static friction (default the product's)")
     p.add_argument("--mu-kinetic", type=float, help="gripper-item kinetic friction (default the product's)")
-    p.add_argument("--dt", type=float, default=0.0005, help="time step [s], 0.0001 to below 0.002 with the 250 Hz slip filter (default 0.0005)")
+    p.add_argument("--dt", type=float, help="time step [s], 0.0001 to below 0.002 with the 250 Hz slip filter (default 0.0005)")
     p.add_argument("--ground-truth", action="store_true", help="feed the true item position to the controller (comparison only)")
     p.add_argument("--json", metavar="PATH|-", help="write the metrics as JSON ('-' for stdout)")
     p.add_argument("--plot", type=Path, metavar="PATH", help="write a PNG of the run")
@@ -53,52 +53,43 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _product(product_id: str, product_file: Path | None) -> Product:
-    inventory = load_inventory()
-    if product_file is not None:
-        user = load_product_file(product_file)
-        if product_id == "nominal_ball" and len(user) == 1:
-            return next(iter(user.values()))
-        inventory.update(user)
-    return get_product(product_id, inventory)
-
-
-def run(
+def config_of(
     *,
-    product: str = "nominal_ball",
+    config: Path | None = None,
+    product: str | None = None,
     product_file: Path | None = None,
     gamma: float | None = None,
     kp: float | None = None,
     kd: float | None = None,
     fn_init: float | None = None,
     constant_force: float | None = None,
-    excite: bool = False,
-    load_phase: bool = True,
+    excite: bool | None = None,
+    load_phase: bool | None = None,
     thesis: bool = False,
     mu_static: float | None = None,
     mu_kinetic: float | None = None,
-    dt: float = 0.0005,
-    ground_truth: bool = False,
-    progress=None,
-) -> RunResult:
-    """Build the configuration from the options and run the scenario."""
-    item = _product(product, product_file)
-    ctl: dict[str, Any] = dict(THESIS_SETTINGS) if thesis else {}
-    for name, value in (("gamma", gamma), ("kp", kp), ("kd", kd), ("fn_init_n", fn_init),
-                        ("constant_force_n", constant_force)):
-        if value is not None:
-            ctl[name] = value
-    controller = ControllerConfig(**ctl)
-    config = ScenarioConfig(
-        product=item,
-        controller=controller,
-        sequence=SequenceConfig(load_phase=load_phase and not thesis, excite=excite),
-        dt_s=dt,
-        mu_static=mu_static,
-        mu_kinetic=mu_kinetic,
-        ground_truth_estimate=ground_truth,
-    )
-    return run_scenario(config, progress=progress)
+    dt: float | None = None,
+    ground_truth: bool | None = None,
+) -> ScenarioConfig:
+    """The run's configuration (:func:`sim.run_config.resolve`): the run file ``config`` (or
+    the defaults), the thesis' preset if ``thesis``, then every option given (None: not given)."""
+    options = {"product": product, "product_file": None if product_file is None else str(product_file),
+               "gamma": gamma, "kp": kp, "kd": kd, "fn_init_n": fn_init, "constant_force_n": constant_force,
+               "excite": excite, "load_phase": load_phase, "mu_static": mu_static, "mu_kinetic": mu_kinetic,
+               "dt_s": dt, "ground_truth_estimate": ground_truth}
+    params = {name: v for name, v in options.items() if v is not None}
+    if thesis:
+        params["thesis"] = True
+    return resolve(params, base=None if config is None else load_config(config))
+
+
+def run(*, save_config_to: Path | None = None, progress=None, **options) -> RunResult:
+    """Run the configuration of :func:`config_of` (same keywords); with ``save_config_to``,
+    first write it there (a new file)."""
+    cfg = config_of(**options)
+    if save_config_to is not None:
+        save_config(cfg, save_config_to)
+    return run_scenario(cfg, progress=progress)
 
 
 def summary_text(metrics: dict[str, Any]) -> str:
@@ -163,10 +154,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             def progress(t: float) -> None:
                 print(f"\rsimulated {t:5.2f} s", end="", file=sys.stderr, flush=True)
         result = run(
-            product=args.product, product_file=args.product_file, gamma=args.gamma, kp=args.kp,
-            kd=args.kd, fn_init=args.fn_init, constant_force=args.constant_force, excite=args.excite,
-            load_phase=not args.no_load_phase, thesis=args.thesis, mu_static=args.mu_static,
-            mu_kinetic=args.mu_kinetic, dt=args.dt, ground_truth=args.ground_truth, progress=progress,
+            config=args.config, save_config_to=args.save_config, product=args.product,
+            product_file=args.product_file, gamma=args.gamma, kp=args.kp, kd=args.kd, fn_init=args.fn_init,
+            constant_force=args.constant_force, excite=True if args.excite else None,
+            load_phase=False if args.no_load_phase else None, thesis=args.thesis, mu_static=args.mu_static,
+            mu_kinetic=args.mu_kinetic, dt=args.dt, ground_truth=True if args.ground_truth else None,
+            progress=progress,
         )
         if not args.quiet:
             print("", file=sys.stderr)

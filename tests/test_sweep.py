@@ -17,13 +17,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import sim.sweep as sweep_mod
+import sim.sweep_runner as sweep_mod  # the runner: the tests replace its _execute / run_scenario
 from sdh_control.grasp import gqm_percent, time_above
 from sim.sweep import (
     SweepInterrupted, build_config, gqm_table, load_results, load_sweep, run_key, run_sweep,
     shipped_sweeps, sweep_from_mapping,
 )
-from sim.sweep_cli import main as cli_main
+from sim.sweep import main as cli_main
 from user_items import ball_toml
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,0 +1,169 @@
+"""Running a sweep (:mod:`sim.sweep_file`): every run of :func:`sim.scenario.run_scenario` in
+worker processes (:func:`sim.batch.run_batch`; one pybullet DIRECT client each: every run
+builds its own World) or on a Dask ``distributed`` cluster, appended to the JSONL store
+(:mod:`sim.results_store`) as soon as it finishes. Rerunning a sweep onto the same file
+resumes it.
+
+Each JSONL line: ``key`` (16 hex digits of the SHA-256 of the canonical JSON of the run's
+full resolved configuration, defaults and product data included, so a changed default or
+product never resumes onto stale results), ``sweep``, ``index``, ``params``, ``status``
+(``"ok"``, ``"diverged"``, ``"failed"``), ``reason``, ``metrics`` (:func:`sim.metrics.
+run_metrics`), ``grasped_s`` (time in the grasped phases [s]) and ``t_series`` /
+``gqm_series`` (about ``samples`` evenly spaced samples of the GQM in the grasped phases).
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from sim.batch import run_batch
+from sim.config import ScenarioConfig
+from sim.metrics import grasped_mask, json_ready, run_metrics
+from sim.results_store import JsonlAppender, check_writable, scan
+from sim.scenario import RunResult, run_scenario
+from sim.sweep_file import Sweep, SweepRun
+
+__all__ = ["SweepSummary", "SweepInterrupted", "run_sweep"]
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C / SIGTERM during :func:`run_sweep`; ``summary`` has what was finished."""
+
+    def __init__(self, summary: "SweepSummary") -> None:
+        super().__init__("sweep interrupted")
+        self.summary = summary
+
+
+@dataclass(frozen=True)
+class SweepSummary:
+    """What :func:`run_sweep` did: counts of runs and the wall time [s]."""
+
+    name: str
+    out: str
+    total: int
+    done: int
+    skipped: int
+    failed: int
+    diverged: int
+    wall_s: float
+
+    @property
+    def runs_per_minute(self) -> float:
+        return 60.0 * self.done / self.wall_s if self.wall_s > 0 else 0.0
+
+    def line(self) -> str:
+        """The one-line summary the CLI prints."""
+        return (f"sweep {self.name}: {self.done} done, {self.skipped} skipped, {self.failed} failed, "
+                f"{self.diverged} diverged of {self.total} runs in {self.wall_s:.1f} s "
+                f"({self.runs_per_minute:.1f} runs/min) -> {self.out}")
+
+
+
+# ---------------------------------------------------------------- one run (in a worker)
+
+
+def _record_of(result: RunResult, samples: int) -> dict[str, Any]:
+    """A finished run's record fields: status, metrics and about ``samples`` GQM samples."""
+    config = result.config
+    metrics = run_metrics(result)
+    s = result.series
+    idx = np.flatnonzero(grasped_mask(s))
+    grasped_s = float(idx.size * config.dt_s * config.record_every)
+    if idx.size > samples:
+        idx = idx[np.round(np.linspace(0, idx.size - 1, samples)).astype(int)]
+    return json_ready({
+        "status": "diverged" if result.diverged else "ok",
+        "reason": result.diverged_reason if result.diverged else None,
+        "metrics": metrics,
+        "grasped_s": grasped_s,
+        "t_series": s["t"][idx].tolist(),
+        "gqm_series": s["gqm"][idx].tolist(),
+    })
+
+
+def _execute(config: ScenarioConfig, samples: int) -> dict[str, Any]:
+    """Run one configuration; never raises (an exception becomes ``status = "failed"``)."""
+    try:
+        return _record_of(run_scenario(config), samples)
+    except Exception as exc:  # noqa: BLE001 - a sweep records every failure and goes on
+        return _failed(exc)
+
+
+def _job(config: ScenarioConfig, samples: int) -> dict[str, Any]:
+    """The batch job: :func:`_execute`, looked up when the job runs (in the worker)."""
+    return _execute(config, samples)
+
+
+def _failed(exc: BaseException) -> dict[str, Any]:
+    text = " ".join(str(exc).split()) or "(no message)"
+    return {"status": "failed", "reason": f"{type(exc).__name__}: {text}", "metrics": None,
+            "grasped_s": 0.0, "t_series": [], "gqm_series": []}
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    dask: Any = None,
+    start_method: str | None = None,
+    retry_failed: bool = False,
+    progress: Callable[[int, int, float, dict[str, Any]], None] | None = None,
+) -> SweepSummary:
+    """Run the runs of ``sweep`` not yet in ``out`` and append each result to it at once.
+
+    Parameters
+    ----------
+    sweep: from :func:`sim.sweep_file.load_sweep`.
+    out: the JSONL file (created, or resumed: runs whose key is present are skipped).
+    workers: worker processes (default ``os.cpu_count()``); 1 runs in this process.
+    dask: a Dask scheduler address (``"tcp://host:8786"``) or a ``distributed.Client``:
+        run there instead (its workers must import ``sim``; one thread per worker).
+    start_method: multiprocessing start method of the pool (default: 'fork' if this
+        process has a single thread, else 'forkserver'; each run connects its own pybullet
+        client in its worker).
+    retry_failed: run again the runs recorded as failed.
+    progress: called after each finished run with (finished, to_run, elapsed [s], record).
+
+    Raises :class:`SweepInterrupted` on KeyboardInterrupt (the file keeps every finished run).
+    """
+    t0 = time.perf_counter()
+    out = Path(out)
+    check_writable(out)
+    existing, valid = scan(out)
+    have = {r["key"]: r for r in existing}
+    done_keys = {k for k, r in have.items() if not (retry_failed and r.get("status") == "failed")}
+    pending = [r for r in sweep.runs if r.key not in done_keys]
+    counts = {"done": 0, "failed": 0, "diverged": 0}
+    skipped = len(sweep.runs) - len(pending)
+
+    def summary() -> SweepSummary:
+        return SweepSummary(sweep.name, str(out), len(sweep.runs), counts["done"], skipped,
+                            counts["failed"], counts["diverged"], time.perf_counter() - t0)
+
+    writer = JsonlAppender(out, valid)
+
+    def record(i: int, result: dict[str, Any]) -> None:
+        run: SweepRun = pending[i]
+        rec = {"key": run.key, "sweep": sweep.name, "index": run.index, "params": run.params, **result}
+        writer.write(rec)
+        counts["done"] += 1
+        if rec["status"] in ("failed", "diverged"):
+            counts[rec["status"]] += 1
+        if progress is not None:
+            progress(counts["done"], len(pending), time.perf_counter() - t0, rec)
+
+    try:
+        run_batch(functools.partial(_job, samples=sweep.samples), [r.config for r in pending], record,
+                  workers=workers, start_method_name=start_method, dask=dask, on_error=_failed)
+    except KeyboardInterrupt:
+        raise SweepInterrupted(summary()) from None
+    finally:
+        writer.close()
+    return summary()
