@@ -29,7 +29,8 @@ and ``sequence`` (``dt_s``, ``mu_static``, ``presettle_s``, ...), every
 :class:`~sdh_control.sequencer.SequenceConfig` field (``load_phase``, ``excite``, ``hold_s``, ...), every
 :class:`~sdh_control.grasp_controller.ControllerConfig` field but ``rate_hz`` (set from
 ``dt_s``) and ``nominal`` (``kp``, ``kd``, ``gamma``, ``fn_init_n``, ``constant_force_n``, ...),
-and ``product``, ``product_file``, ``thesis``. ``thesis`` sets defaults; fields given
+and ``product``, ``product_file``, ``thesis`` (the ``thesis`` preset), ``preset`` (a preset by name).
+Presets set defaults; parameters given
 explicitly win. Optional fields (``constant_force_n``, ``mu_static``, ...) take ``"none"``.
 
 Each run's configuration is resolved by :func:`sim.run_config.resolve` (the one place), so
