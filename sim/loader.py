@@ -189,9 +189,12 @@ def write_toml(path: str | Path, data: Mapping[str, Any], *, header: str = "") -
     """Write ``data`` as TOML to a new file ``path`` (never replacing an existing one:
     raises :class:`ConfigError`). The writer is ``tomli-w``: TOML's standard library
     module only reads, and tomli-w writes floats with ``repr``, so they read back exactly."""
-    import tomli_w
-
     path = Path(path)
+    try:
+        import tomli_w
+    except ImportError:
+        raise ConfigError("cannot write it: writing TOML needs the 'tomli-w' package (pip install tomli-w)",
+                          source=f"config file {path}") from None
     text = (header + "\n" if header else "") + tomli_w.dumps(dict(data))
     try:
         with path.open("x", encoding="utf-8") as fh:
