@@ -490,12 +490,16 @@ def test_force_bounds_dataclass_validation():
 @given(st.lists(st.floats(-1.0, 1.0), min_size=12, max_size=12), st.floats(1e-3, 1e3))
 def test_isotropy_fast_path_equals_svd(values, scale) -> None:
     """The closed-form Q2 (the one implementation) equals the SVD oracle within the closed
-    form's error (see the structured test below): 1e-6 on Q2, 1e-7 on Q2^2."""
+    form's error (see the structured test below): 1e-7 on Q2^2, and so 1e-6 on Q2 where Q2 is
+    not tiny. Near rank deficiency the square root magnifies the error of Q2^2: hypothesis found
+    Q2 = 1.57e-6 against an exact 0 (Q2^2 = 2.5e-12, within its bound) for H with a zero row and
+    two small eigenvalues of H H^T (0 and 1.2e-5 against 1.25)."""
     H = np.array(values).reshape(3, 4) * scale
     assume(np.linalg.norm(H) >= 1e-9)
     fast, svd = isotropy_3(H), isotropy_svd(H)
-    assert fast == pytest.approx(svd, abs=1e-6)
     assert abs(fast * fast - svd * svd) <= 1e-7
+    if svd >= 1e-3:
+        assert fast == pytest.approx(svd, abs=1e-6)
 
 
 def test_isotropy_fast_path_error_at_rank_deficiency_and_repeated_values() -> None:
