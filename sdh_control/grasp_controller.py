@@ -3,17 +3,18 @@
 :class:`GraspController` consumes a :class:`~sdh_control.measurement.Measurement` (joint
 encoders, the arm's palm position and the four pads) plus the palm's set-point, and returns
 finger torques. It never sees the item's true properties. Modes, chosen by the caller (the
-scenario in ``sim`` or a real pick-and-place sequencer):
+pick sequencer, :class:`sdh_control.sequencer.PickSequence`), one :class:`ControllerMode` each:
 
-- :meth:`close`: joint-space closing at a limited speed, each finger stopping where its pads
-  feel contact (no item model needed);
-- :meth:`grasp` with ``mode="squeeze"``: computed torque on the object pose with the grip
-  force ramping from the contact force to the initial reference; no adaptation (the floor
-  still carries the item);
-- ``mode="load"``: the slow lift-off; extremum seeking with the probing gain ``gamma_load``
-  while the palm moves (``probing=True``), the mass estimate with ``mass_rate_load``; on
-  entering the move mode the desired pose is re-captured where the item sits;
-- ``mode="move"``: transport and hold; extremum seeking with ``gamma`` (thesis eq. 6-10).
+- ``HOLD_OPEN`` (:meth:`hold_open`): the fingers kept where they are;
+- ``CLOSE`` (:meth:`close`): joint-space closing at a limited speed, each finger stopping where
+  its pads feel contact (no item model needed); :meth:`start_grasp` then captures the grasp;
+- ``SQUEEZE`` (:meth:`grasp`): computed torque on the object pose with the grip force ramping
+  from the contact force to the initial reference; no adaptation (the floor still carries the
+  item);
+- ``LOAD``: the slow lift-off; extremum seeking with the probing gain ``gamma_load`` while the
+  palm moves (``probing=True``), the mass estimate with ``mass_rate_load``; on entering the
+  move mode the desired pose is re-captured where the item sits;
+- ``MOVE``: transport and hold; extremum seeking with ``gamma`` (thesis eq. 6-10).
 
 Per tick in the grasp modes: slip filters on each pad's COP -> object estimate (pads and
 joints) -> slip events (re-capture the desired pose when one ends) -> computed torque with the
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 
@@ -35,9 +37,22 @@ from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel
 from sdh_control.tactile import SlipFilter, SlipFilterParams
 
-__all__ = ["ControlOutput", "GraspController", "GRASP_MODES"]
+__all__ = ["ControlOutput", "ControllerMode", "GraspController", "GRASP_MODES"]
 
-GRASP_MODES = ("squeeze", "load", "move")
+
+class ControllerMode(Enum):
+    """What the controller does this tick (the caller, usually the pick sequencer, chooses)."""
+
+    HOLD_OPEN = "hold_open"
+    CLOSE = "close"
+    SQUEEZE = "squeeze"
+    LOAD = "load"
+    MOVE = "move"
+
+
+#: the modes of :meth:`GraspController.grasp` (computed torque on the object pose)
+GRASP_MODES = (ControllerMode.SQUEEZE, ControllerMode.LOAD, ControllerMode.MOVE)
+_SQUEEZE, _LOAD, _MOVE = GRASP_MODES
 
 
 @dataclass(frozen=True)
@@ -92,7 +107,7 @@ class GraspController:
         self.x_offset: np.ndarray | None = None  # desired object pose relative to the palm
         self._fn_start = 0.0
         self._mode_start_s = 0.0
-        self._mode: str | None = None
+        self._mode: ControllerMode | None = None
         self.slipping = False
         self.reanchors = 0
         self.fn_ref_n = math.nan
@@ -160,11 +175,11 @@ class GraspController:
         self,
         meas: Measurement,
         palm_setpoint: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
-        mode: str,
+        mode: ControllerMode,
         *,
         ramp: float = 1.0,
         probing: bool = False,
-        true_pose: np.ndarray | None = None,
+        external_position: tuple[float, float] | None = None,
     ) -> ControlOutput:
         """One tick of the grasp controller.
 
@@ -172,15 +187,18 @@ class GraspController:
         ----------
         meas: the measurement.
         palm_setpoint: the palm's (position, velocity, acceleration) (x, z) [m, m/s, m/s^2].
-        mode: ``"squeeze"``, ``"load"`` or ``"move"`` (see the module docstring).
+        mode: one of ``GRASP_MODES`` (see the module docstring).
         ramp: squeeze progress in [0, 1]: the reference is ``fn_start + ramp (fn_target -
             fn_start)``.
         probing: in the load mode, adapt with ``gamma_load`` (while the palm lifts).
-        true_pose: ground-truth object centre (x, z) to use instead of the estimate
-            (comparison runs only; the angle stays the estimated grasp-frame angle).
+        external_position: the object centre (x, z) [m] as another sensor measures it (a
+            camera, motion capture; the simulator offers its own state for comparison runs),
+            fed back to the computed torque instead of the estimated centre. Only the
+            feedback changes: the angle stays the estimate's, and the desired pose is still
+            captured from the estimate.
         """
-        if mode not in GRASP_MODES:
-            raise ValueError(f"mode must be one of {GRASP_MODES}, got {mode!r}")
+        if mode is not _SQUEEZE and mode is not _LOAD and mode is not _MOVE:
+            raise ValueError(f"mode must be one of {[m.name for m in GRASP_MODES]}, got {mode!r}")
         if self.x_offset is None:
             raise RuntimeError("call start_grasp() before grasp()")
         c = self.config
@@ -191,21 +209,21 @@ class GraspController:
         if not est.valid:
             tau = self.model.gravity(q)[self._fi]
             return ControlOutput(tau, self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
-        if mode == "load" and self._mode != "load":
+        if mode is _LOAD and self._mode is not _LOAD:
             # the item is about to leave the floor: hold it where it sits now
             self.x_offset = est.pose - np.array([q[0], q[1], 0.0])
-        if self._mode == "load" and mode == "move":
+        if self._mode is _LOAD and mode is _MOVE:
             self.x_offset = est.pose - np.array([q[0], q[1], 0.0])
         self._mode = mode
         fn_target = c.constant_force_n if c.constant_force_n is not None else self.esc.fn_ref_n
-        if mode == "squeeze":
+        if mode is _SQUEEZE:
             r = min(max(ramp, 0.0), 1.0)
             fn_ref = self._fn_start + r * (fn_target - self._fn_start)
         else:
             fn_ref = fn_target
         pos_d, vel_d, acc_d = palm_setpoint
         slip_now = max(abs(filt[0]), abs(filt[1]))
-        if mode != "squeeze":
+        if mode is not _SQUEEZE:
             if slip_now > c.slip_on_m_s:
                 self.slipping = True
             elif self.slipping and slip_now < c.slip_off_m_s:
@@ -217,21 +235,21 @@ class GraspController:
         x_d = np.array([pos_d[0] + off[0], pos_d[1] + off[1], off[2]])
         xdot_d = np.array([vel_d[0], vel_d[1], 0.0])
         xddot_d = np.array([acc_d[0], acc_d[1], 0.0])
-        pose = est.pose if true_pose is None else np.array([true_pose[0], true_pose[1], est.pose[2]])
+        pose = est.pose if external_position is None else np.array([external_position[0], external_position[1], est.pose[2]])
         res = self.ct.compute(
             q, v, est.contacts, pose, est.twist, x_d, xdot_d, xddot_d, fn_ref,
             carriage_acc=np.array(acc_d), kinematics=est.kinematics, object_mass_kg=self.mass.mass_kg,
         )
-        if mode != "squeeze":
+        if mode is not _SQUEEZE:
             if c.constant_force_n is None:
-                gamma = c.gamma_load if (mode == "load" and probing) else None
+                gamma = c.gamma_load if (mode is _LOAD and probing) else None
                 self.esc.update(filt[0], filt[1], dt, max_grip_force(res, fn_ref, self._effort), gamma=gamma)
-            if mode == "load" and c.load_mass_always:
+            if mode is _LOAD and c.load_mass_always:
                 self.mass.rate = c.mass_rate_load
                 self.mass.update(res.error[1], dt)
             elif not self.slipping:
                 # the pose error tells the weight only while the item sits still on the pads
-                self.mass.rate = c.mass_rate_load if mode == "load" else c.mass_rate
+                self.mass.rate = c.mass_rate_load if mode is _LOAD else c.mass_rate
                 self.mass.update(res.error[1], dt)
         self.fn_ref_n = fn_ref
         return ControlOutput(

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -25,7 +26,7 @@ import pybullet as pb
 from sim.products import BallProduct, NetProduct, PendulumProduct, Product
 from sim.world import PlanarBody, World
 
-__all__ = ["Item", "build_product", "rest_centre_height"]
+__all__ = ["Item", "ItemState", "build_product", "rest_centre_height"]
 
 
 #: Worst link tension the builder requires the net to stand at its time step, as a multiple of
@@ -216,6 +217,23 @@ def _implicit_link_forces(
     return top
 
 
+class ItemState(NamedTuple):
+    """One read of an item's bodies at one physics state (:meth:`Item.read_state`), shared by
+    everything that needs it within a tick (net links, monitor, recorder, ground truth).
+
+    Attributes
+    ----------
+    physics_step: the world's ``physics_steps`` when it was read.
+    positions: world centre of every sphere [m] (n, 3); row 0 is the gripped one.
+    planar_rows: (x, z, vx, vz) of each single-sphere body's sliders [m, m/s], plain floats,
+        in ``Item.bodies`` order (the bodies with hinged spheres left out).
+    """
+
+    physics_step: int
+    positions: np.ndarray
+    planar_rows: list[tuple[float, float, float, float]]
+
+
 @dataclass
 class Item:
     """A product built in a world.
@@ -226,6 +244,7 @@ class Item:
     bodies: its planar bodies; ``bodies[0]`` holds the gripped sphere as its main link.
     item_lateral: the items' ``lateralFriction`` (see the module docstring).
     links: net spring-damper links, or None.
+    max_link_stretch_m: the largest link stretch seen by :meth:`apply_internal_forces` [m].
     """
 
     product: Product
@@ -233,8 +252,19 @@ class Item:
     item_lateral: float
     links: _NetLinks | None = None
     max_link_stretch_m: float = 0.0
-    _links_at: tuple[int, int] | None = field(default=None, repr=False)
+    #: ``physics_step`` of the state the links last solved (their integrator's memory), or None
+    _links_step: int | None = field(default=None, init=False, repr=False)
     _radii: dict[tuple[int, int], float] = field(default_factory=dict, init=False, repr=False)
+    _single: tuple[PlanarBody, ...] = field(default=(), init=False, repr=False)
+    _linked_rows: tuple[int, ...] = field(default=(), init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._single = tuple(b for b in self.bodies if len(b.shape_links) == 1)
+        if self.links is not None:
+            row = {id(b): i for i, b in enumerate(self._single)}
+            if any(id(b) not in row for b in self.links.bodies):
+                raise ValueError("net links must join single-sphere bodies of the item")
+            self._linked_rows = tuple(row[id(b)] for b in self.links.bodies)
 
     @property
     def grip(self) -> PlanarBody:
@@ -259,27 +289,39 @@ class Item:
             self._radii[key] = radius
         return radius
 
+    def read_state(self, world: World) -> ItemState:
+        """Every body's state now: one ``getJointStates`` per single-sphere body, one
+        ``getLinkStates`` per body with hinged spheres."""
+        rows = world.planar_rows(self._single)
+        return ItemState(world.physics_steps, world.sphere_positions_of(self.bodies, rows), rows)
+
     def positions(self, world: World) -> np.ndarray:
-        """World centres of every sphere of the item [m] (n, 3); row 0 is the gripped one."""
+        """World centres of every sphere of the item now [m] (n, 3); row 0 is the gripped one."""
         return world.sphere_positions_of(self.bodies)
 
     def grip_centre(self, world: World) -> np.ndarray:
-        """World centre of the gripped sphere [m] (3,)."""
+        """World centre of the gripped sphere now [m] (3,)."""
         return world.sphere_positions(self.grip)[0]
 
-    def apply_internal_forces(self, world: World) -> None:
+    def apply_internal_forces(self, world: World, state: ItemState | None = None) -> None:
         """Net links: the linearly implicit spring-damper tensions (:class:`_NetLinks`) as
-        forces on the linked bodies' planar chains, for the next step. One state query and
-        one force command per linked body (the oranges other than the gripped one have no
-        links and are not touched)."""
+        forces on the linked bodies' planar chains, for the next step, from ``state`` (this
+        physics state's :meth:`read_state`; the linked bodies are read when omitted). One
+        force command per linked body (the oranges other than the gripped one have no links
+        and are not touched). The links predict the other forces from their last solve when
+        ``state`` is the physics step right after it."""
         lk = self.links
         if lk is None:
             return
-        state = world.planar_states(lk.bodies)
-        state[:, :2] += lk.origin_xz
-        now = (id(world), world.physics_steps)
-        top = lk.solve(state, self._links_at == (now[0], now[1] - 1))
-        self._links_at = now
+        if state is None:
+            step, rows = world.physics_steps, world.planar_rows(lk.bodies)
+        else:
+            step, every = state.physics_step, state.planar_rows
+            rows = [every[i] for i in self._linked_rows]
+        planar = np.array(rows)
+        planar[:, :2] += lk.origin_xz
+        top = lk.solve(planar, self._links_step is not None and step == self._links_step + 1)
+        self._links_step = step
         if top > self.max_link_stretch_m:
             self.max_link_stretch_m = top
         world.apply_planar_forces(lk.bodies, lk.forces_n)

@@ -86,7 +86,8 @@ class FrictionSwitch:
 
         ``phalanx_states``: this step's pybullet link state (with velocities and forward
         kinematics) of each phalanx or of a frame fixed to it, by phalanx link name (e.g.
-        ``PadSensors.phalanx_states``); queried the same way when omitted. The item's link
+        :attr:`sim.sensors.SensorReadout.phalanx_states`); the phalanx links are queried the
+        same way when omitted. The item's link
         states are read without forward kinematics: their centres of mass, like the contact
         points, are those of the start of the last step (the lever arm of ``w x r`` is off by
         at most ``v dt``, 0.5 mm at 1 m/s and 0.5 ms); the velocities are current."""

@@ -1,51 +1,49 @@
-"""The pick-and-place scenario: phases, the closed loop, grasp monitoring.
+"""The pick-and-place scenario: the simulator's loop around the library's pick sequence.
 
-Phases (thesis 5-6, 6; SPEC section 7), each with its start time in the result:
+The phases (settle, close, squeeze, load, [excite], transport, hold; thesis 5-6, 6; SPEC
+section 7) are :class:`sdh_control.sequencer.PickSequence`'s, as a real SDH driver would run
+them; each phase's start time is in the result. This module adds what only a simulator has:
 
-1. ``settle``    the item rests on the pick box floor between the open fingers;
-2. ``close``     both fingers close at a limited speed until both pads feel contact;
-3. ``squeeze``   computed torque takes over; the reference force ramps to its initial value
-                 (ramped: pure force control onto the item gives an impact spike);
-4. ``load``      (default on; not in the thesis) the palm tugs the item straight up and back
-                 (one excitation cycle, zero net motion) as long as the pads slide along it,
-                 then lifts it slowly off the floor (20 mm at 50 mm/s), while extremum seeking
-                 probes with a high gain, so the grip force carries the item's weight before
-                 any fast motion (the "load" phase of Romano et al. 2011; docs/results.md);
-5. ``excite``    (optional) the shake before transport (thesis 6-4);
-6. ``transport`` the triangle path to the place box (from the lifted point);
-7. ``hold``      at the place location.
+- the world: the item comes to rest in the pick box, and the palm is placed at the library's
+  grasp pose around it (the approach is not simulated: the item's true centre stands in for
+  a vision system's);
+- per control tick (one physics step): pybullet -> :class:`sim.sensors.PadSensors` ->
+  :class:`~sdh_control.measurement.Measurement` -> ``PickSequence.step`` (which calls the
+  :class:`~sdh_control.grasp_controller.GraspController`, pure ``sdh_control``) -> finger
+  torques and the palm set-point -> pybullet; the static/kinetic friction switch
+  (:mod:`sim.friction`) and the net's links (:meth:`sim.builders.Item.apply_internal_forces`);
+- monitoring (:mod:`sim.monitor`): a diverging simulation (NaN, penetration beyond half the
+  radius) is stopped and reported as diverged; besides the sequence's own loss detection (a
+  finger without pad contact for ``loss_window_s``), the item below the fingertips (ground
+  truth) counts as lost, reported at once with its time;
+- the time series (:mod:`sim.recorder`).
 
-Per control tick (one physics step): pybullet -> :class:`sim.sensors.PadSensors` ->
-:class:`~sdh_control.measurement.Measurement` -> :class:`~sdh_control.grasp_controller.
-GraspController` (pure ``sdh_control``) -> torques -> pybullet. The controller sees only the
-measurement and the palm set-point. The grasp is monitored every step: a lost item (a finger
-without pad contact for ``loss_window_s``, or the item below the fingertips) is reported at
-once with its time; a diverging simulation (NaN, penetration beyond half the radius) is stopped
-and reported as diverged.
+With ``ScenarioConfig.ground_truth_estimate`` the simulator's true centre of the gripped sphere
+is fed back to the controller as an external position measurement
+(``GraspController.grasp(external_position=...)``), for comparison runs.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 import numpy as np
 
-from sdh_control.extremum_seeking import plan_excitation
 from sdh_control.grasp_controller import GraspController
-from sdh_control.model import FingerGeometry, HandModel
-from sdh_control.tactile import DISTAL_PAD
-from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, Shake, synchronised_segment
+from sdh_control.model import HandModel
+from sdh_control.sequencer import PHASES, Phase, PickSequence, Status, grasp_pose
 from sim.builders import Item, build_product, rest_centre_height
-from sim.friction import FrictionSwitch
-from sim.sensors import PadSensors
 from sim.config import ScenarioConfig
+from sim.friction import FrictionSwitch
+from sim.monitor import LOST_BELOW_FINGERTIPS, GraspMonitor
+from sim.recorder import Recorder
+from sim.sensors import PadSensors
 from sim.world import World, WorldConfig
 
 __all__ = ["RunResult", "run_scenario", "PHASES"]
 
-PHASES = ("settle", "close", "squeeze", "load", "excite", "transport", "hold")
-
+_OPENING_RAD = 0.25  # how far open the approach leaves the fingers [rad]
+PHASE_SETTLE, PHASE_CLOSE, PHASE_HOLD = Phase.SETTLE, Phase.CLOSE, Phase.HOLD
 
 
 @dataclass(frozen=True)
@@ -99,15 +97,11 @@ class _Recorder:
         return out
 
 
-def _grasp_pose(geom: FingerGeometry, radius: float) -> tuple[float, float]:
-    """Proximal angle with the distal phalanx vertical touching a sphere of ``radius`` at
-    its equator, and the distance along the distal phalanx at which it touches [m] (the
-    thesis' d, or lower so the fingertip stays off the floor, within the pad)."""
-    s = (geom.a - geom.e - radius) / geom.c
-    theta = math.asin(max(-0.99, min(0.99, s)))
-    d_contact = max(0.02628, geom.l2 - radius + 0.006)
-    pad_end = geom.distal_pad_start + DISTAL_PAD.length_m
-    return theta, min(d_contact, pad_end - 0.004)
+def _grasp_pose(geom, radius: float) -> tuple[float, float]:
+    """(proximal angle [rad], contact distance [m]) of :func:`sdh_control.sequencer.grasp_pose`;
+    kept for ``sim.bench`` until it imports that."""
+    pose = grasp_pose(geom, radius)
+    return pose.proximal_rad, pose.contact_m
 
 
 def run_scenario(
@@ -121,15 +115,11 @@ def run_scenario(
     """
     wall0 = time.perf_counter()
     product = config.product
-    radius = product.grip_radius_m
     model = HandModel()
-    geom = model.geometry()
-    theta_c, d_contact = _grasp_pose(geom, radius)
-    theta_open = theta_c - 0.25
-    finger_open = (theta_open, -theta_open, theta_open, -theta_open)
+    pose = grasp_pose(model.geometry(), product.grip_radius_m)
     wc = WorldConfig(dt_s=config.dt_s) if world_config is None else world_config
     rest_z = rest_centre_height(product)
-    world = World(wc, carriage_start=(0.0, rest_z + 0.6), finger_start=finger_open)
+    world = World(wc, carriage_start=(0.0, rest_z + 0.6), finger_start=pose.finger_angles(_OPENING_RAD))
     try:
         item = build_product(world, product, (0.0, rest_z))
         # before the scenario starts the item comes to rest in the box (a net sags, a ball
@@ -143,7 +133,7 @@ def run_scenario(
             item.apply_internal_forces(world)
             world.step()
         centre = item.grip_centre(world)
-        palm = (float(centre[0]), float(centre[2] + d_contact + geom.b + geom.c * math.cos(theta_c)))
+        palm = pose.palm_xz((centre[0], centre[2]))
         world.place_carriage(palm)
         world.reset_clock()
         return _run(config, world, item, model, palm, wall0, progress, time_stages)
@@ -155,149 +145,69 @@ def _run(
     config: ScenarioConfig, world: World, item: Item, model: HandModel, palm_start: tuple[float, float],
     wall0: float, progress, time_stages: bool,
 ) -> RunResult:
-    dt = config.dt_s
-    radius = config.product.grip_radius_m
+    seq_cfg = config.sequence
     sensors = PadSensors(world, item.radius_of)
     friction = FrictionSwitch(world, item.item_lateral, config.friction)
-    ctl = GraspController(model, config.controller)
-    phases: dict[str, float] = {"settle": 0.0}
-    phase = "settle"
-    t_phase = 0.0
-    trajectory: PalmTrajectory | None = None
-    lift_end = -1.0
-    t_end = math.inf
-    tug_end: float | None = None  # end of the tug in progress
-    tugs, tug_slid = 0, 0.0
+    sequence = PickSequence(GraspController(model, config.controller), palm_start, seq_cfg, dt_s=config.dt_s)
+    monitor = GraspMonitor(config.product.grip_radius_m, model.geometry())
+    ground_truth = config.ground_truth_estimate
     lost_at = lost_reason = diverged_reason = None
-    no_contact_since: list[float | None] = [None, None]
-    n_est = int((config.sequence.settle_s + config.sequence.close_timeout_s + config.sequence.squeeze_s + 4.0 + config.sequence.hold_s) / dt / config.record_every) + 16
+    n_est = int((seq_cfg.settle_s + seq_cfg.close_timeout_s + seq_cfg.squeeze_s + 4.0 + seq_cfg.hold_s)
+                / config.dt_s / config.record_every) + 16
     radii = np.array([r for b in item.bodies for r in b.radii_m])
-    rec = _Recorder(n_est, len(radii))
-    geom = model.geometry()
-    tip_drop = geom.b + geom.c + geom.l2
+    rec = Recorder(n_est, len(radii))
     step = 0
-    next_start = -math.inf  # earliest start of a phase after the current one [s]
     clock = time.perf_counter if time_stages else float  # float() is 0.0: the cheapest no-op clock
     stages = dict.fromkeys(("sense", "friction", "control", "actuate", "step", "monitor", "record"), 0.0)
     while True:
         t = world.time_s
         c0 = clock()
-        meas, contacts = sensors.measure()
+        meas, contacts, phalanx_states = sensors.measure()
         c1 = clock()
-        friction.update(contacts, sensors.phalanx_states)
+        friction.update(contacts, phalanx_states)
+        state = item.read_state(world)  # after the friction switch's own item reads
         c2 = clock()
         stages["sense"] += c1 - c0
         stages["friction"] += c2 - c1
-        q = meas.q
-        # --- phase sequencing
-        if phase == "settle" and t >= config.sequence.settle_s:
-            phase, t_phase, phases["close"] = "close", t, t
-        elif (phase == "squeeze" and t - t_phase >= config.sequence.squeeze_s) or (tug_end is not None and t >= tug_end):
-            if phase == "squeeze" and config.sequence.load_phase and config.sequence.load_tugs > 0:
-                tug_end, tugs, tug_slid = t, 0, math.inf  # start tugging (below)
-                phase, phases["load"] = "load", t
-            if tug_end is not None and tug_slid > config.sequence.load_tug_slip_m and tugs < config.sequence.load_tugs:
-                # the pads slid along the item during the last tug: it did not follow; tug
-                # again (the pads slide back on the way down, so the adaptation stays on them)
-                tug = Shake(palm_start, (0.0, 1.0), config.sequence.load_tug_accel_m_s2, config.sequence.load_tug_period_s, 1, t)
-                trajectory = PalmTrajectory(phases=((t, tug),))
-                tug_end, tugs, tug_slid = t + tug.duration, tugs + 1, 0.0
-                lift_end, t_end = math.inf, math.inf
-            else:
-                tug_end = None
-                trajectory, starts = _palm_plan(config, t, palm_start)
-                lift_end = starts.pop("_lift_end", -1.0)
-                t_end = trajectory.t_end
-                if phase == "squeeze":
-                    phase = next(iter(starts))
-                    phases.update(starts)
-                else:
-                    starts.pop("load", None)
-                    phases.update(starts)
-            next_start = -math.inf  # the plan changed: look at the phase starts again
-        elif trajectory is not None and t >= next_start:
-            for name, start in phases.items():
-                if PHASES.index(name) > PHASES.index(phase) and t >= start:
-                    phase = name
-            later = [st for name, st in phases.items() if PHASES.index(name) > PHASES.index(phase)]
-            next_start = min(later, default=math.inf)
-        if t >= t_end:
+        spheres = state.positions  # every sphere; row 0 is the gripped one
+        centre = spheres[0].tolist()
+        try:
+            tick = sequence.step(meas, external_position=(centre[0], centre[2]) if ground_truth else None)
+        except (ValueError, ArithmeticError) as exc:  # LinAlgError is a ValueError
+            diverged_reason = f"controller failed at t = {t:.4f} s: {exc}"
             break
-        setpoint = trajectory.sample(t) if trajectory is not None else (palm_start, (0.0, 0.0), (0.0, 0.0))
-        world.set_carriage(setpoint[0], setpoint[1])
-        # --- the controller
-        row_phase = phase  # the phase this step's output belongs to (the row is recorded with it)
-        if phase == "settle":
-            out = ctl.hold_open(meas)
-        elif phase == "close":
-            out, touching = ctl.close(meas)
-            if touching and ctl.start_grasp(meas):
-                phase, t_phase, phases["squeeze"] = "squeeze", t, t
-            elif t - t_phase > config.sequence.close_timeout_s:
-                lost_at, lost_reason = t, "fingers closed without feeling the item"
-                break
-        else:
-            mode = "squeeze" if phase == "squeeze" else ("load" if phase == "load" else "move")
-            true_pose = None
-            if config.ground_truth_estimate:
-                c = item.grip_centre(world)
-                true_pose = np.array([c[0], c[2]])
-            try:
-                out = ctl.grasp(
-                    meas, setpoint, mode, ramp=(t - t_phase) / (0.5 * config.sequence.squeeze_s),
-                    probing=t < lift_end, true_pose=true_pose,
-                )
-            except (ValueError, ArithmeticError) as exc:  # LinAlgError is a ValueError
-                diverged_reason = f"controller failed at t = {t:.4f} s: {exc}"
-                break
+        status = tick.status
+        if status is Status.DONE:
+            break
+        if status is Status.NO_GRASP:
+            lost_at, lost_reason = tick.lost_at_s, tick.reason
+            break
+        out = tick.output
         tau = out.tau_nm
-        if tug_end is not None:
-            tug_slid += 0.5 * (abs(out.slip_filtered[0]) + abs(out.slip_filtered[1])) * dt
         c3 = clock()
+        world.set_carriage(tick.setpoint[0], tick.setpoint[1])
         world.set_finger_torques(tau)
-        item.apply_internal_forces(world)
+        item.apply_internal_forces(world, state)
         c4 = clock()
         stages["control"] += c3 - c2
         stages["actuate"] += c4 - c3
-        # --- monitoring
-        spheres = item.positions(world)  # every sphere; row 0 is the gripped one
-        centre = spheres[0].tolist()
+        # --- monitoring: the simulation's health first, then the sequence's and the truth's loss
         pen = max((c.penetration_m for c in contacts), default=0.0)
-        ql, tl = q.tolist(), tau.tolist()  # plain floats: cheaper to check and to record
-        if not math.isfinite(sum(centre) + sum(tl) + sum(ql)):
-            diverged_reason = f"non-finite state at t = {t:.4f} s"
+        ql, tl = meas.q.tolist(), tau.tolist()  # plain floats: cheaper to check and to record
+        diverged_reason = monitor.divergence(t, centre, ql, tl, pen)
+        if diverged_reason is not None:
             break
-        if pen > 0.5 * radius:
-            diverged_reason = f"penetration {pen * 1000:.1f} mm exceeds half the item radius at t = {t:.4f} s"
+        if status is Status.LOST:
+            lost_at, lost_reason = tick.lost_at_s, tick.reason
             break
-        if phase not in ("settle", "close"):
-            for f in (1, 2):
-                if meas.finger_in_contact(f):
-                    no_contact_since[f - 1] = None
-                elif no_contact_since[f - 1] is None:
-                    no_contact_since[f - 1] = t
-            gone = [s for s in no_contact_since if s is not None and t - s >= config.sequence.loss_window_s]
-            if gone:
-                lost_at, lost_reason = min(gone), "a finger lost contact with the item"
-                break
-            if centre[2] < ql[1] - tip_drop:
-                lost_at, lost_reason = t, "item dropped below the fingertips"
-                break
+        if sequence.phase is not PHASE_SETTLE and sequence.phase is not PHASE_CLOSE and monitor.dropped(centre, ql):
+            lost_at, lost_reason = t, LOST_BELOW_FINGERTIPS
+            break
         c5 = clock()
         stages["monitor"] += c5 - c4
         if step % config.record_every == 0:
-            cf = _finger_contact_summary(contacts)
-            est = out.estimate
-            rec.add(spheres, (
-                t, PHASES.index(row_phase), out.fn_ref_n, meas.grip_force_n,
-                sum(c.normal_force_n for c in contacts), out.gqm,
-                out.slip_raw[0], out.slip_raw[1], out.slip_filtered[0], out.slip_filtered[1],
-                ql[0], ql[1], centre[0], centre[2],
-                float(est.pose[0]) if est is not None else math.nan, float(est.pose[1]) if est is not None else math.nan,
-                pen, tl[0], tl[1], tl[2], tl[3], float(sum(friction.kinetic.values())),
-                ql[2], ql[3], ql[4], ql[5], out.mass_kg,
-                *cf[0], *cf[1],
-            ))
+            rec.add_tick(t, PHASES.index(tick.phase.value), out, meas, contacts, spheres, centre, ql, tl, pen,
+                         float(sum(friction.kinetic.values())))
         c6 = clock()
         world.step()
         c7 = clock()
@@ -307,62 +217,10 @@ def _run(
         if progress is not None and step % 1000 == 0:
             progress(world.time_s)
     diverged = diverged_reason is not None
-    held = (not diverged) and lost_at is None and phase == "hold"
-    series = rec.result()
-    series["radii_m"] = radii
+    held = (not diverged) and lost_at is None and sequence.phase is PHASE_HOLD
     return RunResult(
         config=config, held=held, lost_at_s=lost_at, lost_reason=lost_reason, diverged=diverged,
-        diverged_reason=diverged_reason, phases=phases, series=series, sim_time_s=world.time_s,
-        wall_time_s=time.perf_counter() - wall0, steps=step, reanchors=ctl.reanchors,
-        stage_times_s=stages if time_stages else {},
+        diverged_reason=diverged_reason, phases=sequence.phase_starts, series=rec.result(radii),
+        sim_time_s=world.time_s, wall_time_s=time.perf_counter() - wall0, steps=step,
+        reanchors=sequence.controller.reanchors, stage_times_s=stages if time_stages else {},
     )
-
-
-def _palm_plan(config: ScenarioConfig, t0: float, start: tuple[float, float]) -> tuple[PalmTrajectory, dict[str, float]]:
-    """The palm's motion after the squeeze: [load lift] [shake] path hold, back to back;
-    returns it and the start time of each phase."""
-    segments = []
-    starts: dict[str, float] = {}
-    t = t0
-    pos = start
-    if config.sequence.load_phase:
-        starts["load"] = t
-        top = (start[0], start[1] + config.sequence.load_lift_m)
-        lift = synchronised_segment(start, top, a_path=0.5, v_path=config.sequence.load_speed_m_s)
-        segments.append((t, lift))
-        t += lift.duration
-        starts["_lift_end"] = t
-        segments.append((t, Hold(top, config.sequence.load_hold_s)))  # let the grip settle
-        t += config.sequence.load_hold_s
-        pos = top
-    path_t0 = t + (0.8 if config.sequence.excite else 0.0)
-    path = PickAndPlacePath(x0=pos[0], z0=pos[1], t0=path_t0)
-    if config.sequence.excite:
-        segments.append((t, plan_excitation(path, t0=t)))
-        starts["excite"] = t
-    segments.append((path.t0, path))
-    starts["transport"] = path.t0
-    segments.append((path.t_end, Hold(path.end_pos, config.sequence.hold_s)))
-    starts["hold"] = path.t_end
-    return PalmTrajectory(phases=tuple(segments)), starts
-
-
-def _finger_contact_summary(contacts) -> list[tuple[float, float, float, float]]:
-    """Per finger: force-weighted contact point (x, z) and total contact force on the item
-    (normal plus friction, world x, z) [m, N]; NaN without contact."""
-    out = []
-    for f in ("f1_", "f2_"):
-        total = px = pz = fx = fz = 0.0
-        for c in contacts:
-            if c.phalanx.startswith(f):
-                n, p, fr, fn = c.normal, c.point, c.friction_n, c.normal_force_n
-                total += fn
-                px += fn * p[0]
-                pz += fn * p[2]
-                fx -= fn * n[0] + fr[0]
-                fz -= fn * n[2] + fr[2]
-        if total <= 0:
-            out.append((math.nan, math.nan, 0.0, 0.0))
-        else:
-            out.append((px / total, pz / total, fx, fz))
-    return out

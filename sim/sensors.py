@@ -5,6 +5,10 @@ pybullet reports one contact point per finger-item pair; :mod:`sim.pad_synthesis
 over the taxels as a contact patch sized by the penetration and the item's radius. Contacts
 that are not on a pad face (phalanx sides, fingertips, the back) are felt by no pad but are
 kept as ground truth (:class:`TrueContact`) for the metrics.
+
+:meth:`PadSensors.measure` returns a :class:`SensorReadout`: the measurement, the true
+contacts behind it, and this step's link states of the phalanges (read once for the pads, and
+what :class:`sim.friction.FrictionSwitch` needs to know how fast each contact slides).
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from sim.pad_kernel import GL_NODES, GL_WEIGHTS, pad_frame_into, pad_frame_one
 from sim.pad_synthesis import MIN_PATCH_RADIUS_PITCHES, SensorNoise, patch_radius_unchecked
 from sim.world import World
 
-__all__ = ["TrueContact", "PadSensors", "PAD_GEOMETRY"]
+__all__ = ["TrueContact", "SensorReadout", "PadSensors", "PAD_GEOMETRY"]
 
 #: taxel grids of the pads, by pad frame name
 PAD_GEOMETRY: dict[str, PadGeometry] = {
@@ -64,6 +68,22 @@ class TrueContact(NamedTuple):
     friction_n: tuple[float, float, float]
 
 
+class SensorReadout(NamedTuple):
+    """One step's sensor sample and the simulator's truth behind it.
+
+    Attributes
+    ----------
+    measurement: what a real SDH driver would deliver.
+    contacts: every gripper contact with positive normal force (ground truth).
+    phalanx_states: this step's pybullet link state (with velocities and forward kinematics)
+        of each phalanx's pad frame (a frame fixed to the phalanx), by phalanx link name.
+    """
+
+    measurement: Measurement
+    contacts: list[TrueContact]
+    phalanx_states: dict[str, tuple]
+
+
 class PadSensors:
     """Virtual tactile pads and joint sensors of one world.
 
@@ -89,8 +109,7 @@ class PadSensors:
         self._empty = read_pad(DISTAL_PAD, np.zeros(DISTAL_PAD.shape))
         self._min_patch = {pad: MIN_PATCH_RADIUS_PITCHES * PAD_GEOMETRY[pad].pitch_m for pad in PAD_FRAMES}
         self._pad_phalanx = {pad: phalanx for phalanx, pad in self._phalanx_pad.items()}
-        #: this step's pybullet link state (with velocities) of each phalanx, by link name
-        self.phalanx_states: dict[str, tuple] = {}
+        self._phalanx_of_pads = [self._pad_phalanx[pad] for pad in PAD_FRAMES]
         # each pad's fixed arguments of the compiled synthesis, bound once
         self._synth_args = {
             pad: (self._pressure[pad], self._scratch[pad], g.u_edges_m, g.v_edges_m, g.pitch_m, g.taxel_area_m2,
@@ -116,15 +135,11 @@ class PadSensors:
     def true_contacts(self, states: tuple | None = None) -> list[TrueContact]:
         """Every gripper contact with positive normal force, with pad coordinates.
 
-        ``states``: this step's pad link states (:meth:`_pad_link_states`), queried if omitted.
-        Each phalanx's link state (its pad frame's, the same rigid body) is kept in
-        ``self.phalanx_states`` for the friction switch."""
+        ``states``: this step's pad link states (:meth:`_pad_link_states`), queried if omitted."""
         world = self.world
         cid = world.cid
         states = self._pad_link_states() if states is None else states
         by_pad = dict(zip(PAD_FRAMES, states))
-        for pad, st in by_pad.items():
-            self.phalanx_states[self._pad_phalanx[pad]] = st
         frames: dict[str, tuple] = {}  # pad frame origin and rotation, for the pads touched
         static = world.static_body_ids
         link_to_phalanx = world.link_to_phalanx
@@ -204,9 +219,11 @@ class PadSensors:
         patches = np.array([(c.u_m, c.v_m, c.normal_force_n, radius(c)) for c in mine]).reshape(-1, 4)
         return pad_frame_into(*args, patches, GL_NODES, GL_WEIGHTS)
 
-    def measure(self) -> tuple[Measurement, list[TrueContact]]:
-        """One sample of every sensor, and the ground-truth contacts behind it."""
+    def measure(self) -> SensorReadout:
+        """One sample of every sensor, the ground-truth contacts behind it and the phalanx
+        link states (one batched query of the pad frames)."""
         q, v = self.world.gripper_joint_states()
-        contacts = self.true_contacts()
+        states = self._pad_link_states()
+        contacts = self.true_contacts(states)
         meas = Measurement(time_s=self.world.time_s, q=q, v=v, pads=self.pad_readings(contacts))
-        return meas, contacts
+        return SensorReadout(meas, contacts, dict(zip(self._phalanx_of_pads, states)))

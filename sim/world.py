@@ -243,10 +243,8 @@ class World:
         )
         self.time_s = 0.0
         self.steps = 0
-        self._state_version = 0  # bumped whenever the physics state changes (step, resets)
         #: steps taken since the world was built (``reset_clock`` does not reset it)
         self.physics_steps = 0
-        self._planar_cache: dict[int, tuple[int, tuple[float, float, float, float]]] = {}
         self.boxes = (
             BoxGeometry(centre_x_m=0.0),
             BoxGeometry(centre_x_m=self.config.box_spacing_m),
@@ -500,16 +498,19 @@ class World:
         """World centres of an item's spheres now [m] (n, 3)."""
         return self.sphere_positions_of((item,))
 
-    def sphere_positions_of(self, items: Sequence[PlanarBody]) -> np.ndarray:
+    def sphere_positions_of(self, items: Sequence[PlanarBody], planar_rows: Sequence[tuple] | None = None) -> np.ndarray:
         """World centres of the spheres of several items now, stacked in order [m] (n, 3).
 
-        A single-sphere item's centre is its planar chain's origin plus the slider positions
-        (:meth:`planar_states`, shared with the net links within a step); an item with hinged
-        spheres is read from pybullet with forward kinematics (``getLinkStates`` without it
-        returns the link frames at the start of the last step, one step old)."""
+        A single-sphere item's centre is its planar chain's origin plus the slider positions:
+        ``planar_rows`` are those items' :meth:`planar_rows` (in order) if already read at
+        this physics state, else they are read; an item with hinged spheres is read from
+        pybullet with forward kinematics (``getLinkStates`` without it returns the link
+        frames at the start of the last step, one step old)."""
         gls, cid = pb.getLinkStates, self.cid
         out: list = []
-        rows = iter(self._planar_rows([it for it in items if len(it.shape_links) == 1]))
+        if planar_rows is None:
+            planar_rows = self.planar_rows([it for it in items if len(it.shape_links) == 1])
+        rows = iter(planar_rows)
         for it in items:
             if len(it.shape_links) == 1:
                 x, z, _vx, _vz = next(rows)
@@ -521,34 +522,25 @@ class World:
                 )
         return np.array(out)
 
-    def _planar_rows(self, items: Sequence[PlanarBody]) -> list[tuple[float, float, float, float]]:
-        """(x, z, vx, vz) of each item's sliders [m, m/s], read once per physics state."""
+    def planar_rows(self, items: Sequence[PlanarBody]) -> list[tuple[float, float, float, float]]:
+        """(x, z, vx, vz) of each item's sliders [m, m/s] as plain floats (one
+        ``getJointStates`` per item): the x and z slider positions (the main sphere's centre
+        minus ``origin``) and rates."""
         gjs, cid = pb.getJointStates, self.cid
-        cache, version = self._planar_cache, self._state_version
         rows = []
         for it in items:
-            body = it.body_id
-            hit = cache.get(body)
-            if hit is not None and hit[0] == version:
-                rows.append(hit[1])
-                continue
-            sx, sz = gjs(body, it.slider_joints, physicsClientId=cid)
-            row = (sx[0], sz[0], sx[1], sz[1])
-            cache[body] = (version, row)
-            rows.append(row)
+            sx, sz = gjs(it.body_id, it.slider_joints, physicsClientId=cid)
+            rows.append((sx[0], sz[0], sx[1], sz[1]))
         return rows
 
     def planar_states(self, items: Sequence[PlanarBody]) -> np.ndarray:
-        """Planar chain coordinates of several items, one row each (n, 4): the x and z slider
-        positions [m] (the main sphere's centre minus ``origin``) and rates [m/s]. Read once
-        per physics state (one ``getJointStates`` per item): the net links, the monitor and
-        the recorder share a step's reads; :meth:`step` and this class's resets start afresh
-        (a direct ``pb.resetJointState`` does not: call :meth:`invalidate_state_cache`)."""
-        return np.array(self._planar_rows(items))
+        """:meth:`planar_rows` as an array, one row per item (n, 4) [m, m/s]."""
+        return np.array(self.planar_rows(items))
 
     def invalidate_state_cache(self) -> None:
-        """Forget the cached item states (after changing the physics state behind this class)."""
-        self._state_version += 1
+        """Does nothing: the world keeps no cache of item states any more (a tick reads them
+        once, :meth:`sim.builders.Item.read_state`, and passes them on). Kept until
+        ``sim.bench`` stops calling it."""
 
     def apply_planar_forces(self, items: Sequence[PlanarBody], forces_n: np.ndarray) -> None:
         """Forces (fx, fz) [N] (n, 2) on several items' planar chains for the next step, as
@@ -563,7 +555,6 @@ class World:
         values = [x, z] + [0.0] * (len(joints) - 2)
         for j, val in zip(joints, values):
             pb.resetJointState(item.body_id, j, val, 0.0, physicsClientId=self.cid)
-        self._state_version += 1
 
     def apply_planar_force(self, item: PlanarBody, fx: float, fz: float) -> None:
         """A force (fx, fz) [N] on the item's planar chain for the next step (its prismatic
@@ -590,7 +581,6 @@ class World:
     def step(self) -> None:
         """Advance the physics by one time step."""
         pb.stepSimulation(physicsClientId=self.cid)
-        self._state_version += 1
         self.physics_steps += 1
         self.steps += 1
         self.time_s = self.steps * self.config.dt_s

@@ -17,11 +17,12 @@ from hypothesis import strategies as st
 
 from sdh_control.computed_torque import ObjectModel
 from sdh_control.config import ControllerConfig
-from sdh_control.grasp_controller import GraspController
+from sdh_control.grasp_controller import ControllerMode, GraspController
 from sdh_control.measurement import Measurement
 from sdh_control.model import PAD_FRAMES, HandModel
 from sdh_control.tactile import PadReading, SlipFilterParams
 
+SQUEEZE, LOAD, MOVE = ControllerMode.SQUEEZE, ControllerMode.LOAD, ControllerMode.MOVE
 A, C, E = 0.02858, 0.0865, 0.01283  # SDH geometry [m] (docs/model.md)
 THETA = math.asin((A - E - 0.05) / C)  # proximal angle touching a 50 mm ball [rad]
 Q_GRASP = np.array([0.0, 0.3, THETA, -THETA, THETA, -THETA])
@@ -115,7 +116,7 @@ def test_hold_open_is_gravity_compensation_at_rest(hand):
 def test_start_grasp_needs_both_contacts(hand):
     ctl = GraspController(hand)
     with pytest.raises(RuntimeError, match="start_grasp"):
-        ctl.grasp(meas(), PALM, "squeeze")
+        ctl.grasp(meas(), PALM, SQUEEZE)
     assert ctl.start_grasp(meas(touch=(True, False))) is False
     assert ctl.start_grasp(meas(touch=(False, True))) is False
     assert ctl.start_grasp(meas(touch=(False, False))) is False
@@ -126,12 +127,12 @@ def test_start_grasp_needs_both_contacts(hand):
     assert est.radius_m == pytest.approx(0.05, abs=1e-9)
     assert ctl.x_offset[0] == pytest.approx(0.0, abs=1e-12)
     with pytest.raises(ValueError, match="mode"):
-        ctl.grasp(meas(), PALM, "lift")
+        ctl.grasp(meas(), PALM, "load")  # a string is no mode
 
 
 def test_grasp_without_contact_gives_gravity_torques(hand):
     ctl = grasped(hand)
-    out = ctl.grasp(meas(touch=(True, False)), PALM, "move")
+    out = ctl.grasp(meas(touch=(True, False)), PALM, MOVE)
     assert out.ct is None and not out.estimate.valid and math.isnan(out.gqm)
     np.testing.assert_allclose(out.tau_nm, hand.gravity(Q_GRASP)[hand.finger_idx], atol=1e-12)
 
@@ -145,7 +146,7 @@ def test_squeeze_ramps_from_start_force_to_fn_init(hand, f_start):
     assert ctl.start_grasp(meas(forces=(f_start / 2, f_start / 2)))
     fn_init = ctl.config.fn_init_n
     for r in (0.0, 0.25, 0.5, 1.0, 1.7, -0.3):
-        out = ctl.grasp(meas(), PALM, "squeeze", ramp=r)
+        out = ctl.grasp(meas(), PALM, SQUEEZE, ramp=r)
         rc = min(max(r, 0.0), 1.0)
         assert out.fn_ref_n == pytest.approx(f_start + rc * (fn_init - f_start), abs=1e-12)
         assert math.isfinite(out.gqm) and 0.0 < out.gqm < 1.0
@@ -156,7 +157,7 @@ def test_squeeze_never_adapts(hand):
     ctl = grasped(hand)
     for k in range(100):
         u = U0 + 0.02 * k * DT  # 20 mm/s slip on both pads
-        out = ctl.grasp(meas(u=(u, u)), PALM, "squeeze", ramp=1.0)
+        out = ctl.grasp(meas(u=(u, u)), PALM, SQUEEZE, ramp=1.0)
         assert out.fn_ref_n == pytest.approx(2.45, abs=1e-12)
     assert abs(out.slip_filtered[0]) > 0.019
     assert ctl.esc.fn_ref_n == pytest.approx(2.45, abs=1e-12)
@@ -166,7 +167,7 @@ def test_squeeze_never_adapts(hand):
 # ---------------------------------------------------------------------------------- extremum seeking
 
 
-def _slide(ctl, speed, n, mode="move", probing=False, u0=U0):
+def _slide(ctl, speed, n, mode=MOVE, probing=False, u0=U0):
     """Both distal COPs move along the pads at ``speed`` [m/s] for ``n`` ticks."""
     outs = []
     for k in range(n):
@@ -196,9 +197,9 @@ def test_esc_rate_is_gamma_times_filtered_slip(hand, speed):
 
 def test_load_probe_uses_gamma_load(hand):
     speed, n = 0.01, 200
-    move = _slide(grasped(hand), speed, n, mode="move")
-    probe = _slide(grasped(hand), speed, n, mode="load", probing=True)
-    plain = _slide(grasped(hand), speed, n, mode="load", probing=False)
+    move = _slide(grasped(hand), speed, n, mode=MOVE)
+    probe = _slide(grasped(hand), speed, n, mode=LOAD, probing=True)
+    plain = _slide(grasped(hand), speed, n, mode=LOAD, probing=False)
     cfg = ControllerConfig()
     g_move = move[-1].fn_ref_n - move[0].fn_ref_n
     assert probe[-1].fn_ref_n - probe[0].fn_ref_n == pytest.approx(g_move * cfg.gamma_load / cfg.gamma, rel=1e-9)
@@ -213,7 +214,7 @@ def test_esc_never_lowers_the_reference(hand, steps):
     prev = -math.inf
     for k, du in enumerate(steps):
         u += du * 1e-2  # COP moves of up to 30 um per tick, either way
-        out = ctl.grasp(meas(u=(u, U0 - (u - U0))), PALM, "move")
+        out = ctl.grasp(meas(u=(u, U0 - (u - U0))), PALM, MOVE)
         assert out.fn_ref_n >= prev
         prev = out.fn_ref_n
     assert ctl.esc.fn_ref_n >= prev
@@ -221,16 +222,16 @@ def test_esc_never_lowers_the_reference(hand, steps):
 
 def test_no_slip_no_adaptation(hand):
     ctl = grasped(hand)
-    outs = [ctl.grasp(meas(), PALM, "move") for _ in range(50)]
+    outs = [ctl.grasp(meas(), PALM, MOVE) for _ in range(50)]
     assert {o.fn_ref_n for o in outs} == {2.45}
     assert all(o.slip_filtered == (0.0, 0.0) for o in outs)
 
 
 def test_constant_force_disables_adaptation(hand):
     ctl = grasped(hand, constant_force_n=3.82)
-    out = ctl.grasp(meas(), PALM, "squeeze", ramp=1.0)
+    out = ctl.grasp(meas(), PALM, SQUEEZE, ramp=1.0)
     assert out.fn_ref_n == pytest.approx(3.82, abs=1e-12)
-    outs = _slide(ctl, 0.02, 100, mode="load", probing=True) + _slide(ctl, 0.02, 100)
+    outs = _slide(ctl, 0.02, 100, mode=LOAD, probing=True) + _slide(ctl, 0.02, 100)
     assert {o.fn_ref_n for o in outs} == {3.82}
     assert ctl.esc.fn_ref_n == 2.45  # the adaptation law is not even integrated
 
@@ -261,7 +262,7 @@ def test_mass_estimate_follows_vertical_error(hand):
     m0 = ctl.config.nominal.mass_kg
     n = 20
     for _ in range(n):
-        out = ctl.grasp(meas(), low, "move")
+        out = ctl.grasp(meas(), low, MOVE)
     assert out.ct.error[1] == pytest.approx(0.001, abs=1e-12)
     # m_dot = -rate e_z: the item sits above the desired pose, so it is lighter than assumed
     assert out.mass_kg == pytest.approx(m0 - ctl.config.mass_rate * 0.001 * DT * n, abs=1e-12)
@@ -269,11 +270,11 @@ def test_mass_estimate_follows_vertical_error(hand):
 
 def test_mass_estimate_load_rate(hand):
     ctl = grasped(hand)
-    ctl.grasp(meas(), PALM, "load")  # entering the load mode re-captures the pose (e = 0)
+    ctl.grasp(meas(), PALM, LOAD)  # entering the load mode re-captures the pose (e = 0)
     assert ctl.mass.mass_kg == ctl.config.nominal.mass_kg
     low = ((0.0, 0.3 - 0.002), (0.0, 0.0), (0.0, 0.0))
     for _ in range(10):
-        out = ctl.grasp(meas(), low, "load")
+        out = ctl.grasp(meas(), low, LOAD)
     assert out.ct.error[1] == pytest.approx(0.002, abs=1e-12)
     rate = ctl.config.mass_rate_load
     assert out.mass_kg == pytest.approx(0.25 - rate * 0.002 * DT * 10, abs=1e-12)
@@ -291,7 +292,7 @@ def test_slip_event_recaptures_desired_pose(hand):
     m_slip = outs[-1].mass_kg
     assert m_slip == outs[15].mass_kg  # no mass update while slipping
     u_end = U0 + 0.02 * 59 * DT
-    rest = [ctl.grasp(meas(u=(u_end, u_end)), PALM, "move") for _ in range(30)]
+    rest = [ctl.grasp(meas(u=(u_end, u_end)), PALM, MOVE) for _ in range(30)]
     assert not rest[-1].slipping and ctl.reanchors == 1
     # the item now sits elsewhere on the pads and is held there: zero pose error
     np.testing.assert_allclose(rest[-1].ct.error, 0.0, atol=1e-12)
@@ -302,7 +303,7 @@ def test_slip_event_recaptures_desired_pose(hand):
 
 def test_no_slip_events_in_squeeze(hand):
     ctl = grasped(hand)
-    _slide(ctl, 0.02, 60, mode="squeeze")
+    _slide(ctl, 0.02, 60, mode=SQUEEZE)
     assert not ctl.slipping and ctl.reanchors == 0
 
 
@@ -354,5 +355,5 @@ def test_proximal_pad_contact_gives_finite_torques(hand):
     m = Measurement(0.0, Q_GRASP, np.zeros(6), tuple(pads))
     ctl = GraspController(hand)
     assert ctl.start_grasp(m)
-    out = ctl.grasp(m, PALM, "move")
+    out = ctl.grasp(m, PALM, MOVE)
     assert np.all(np.isfinite(out.tau_nm))

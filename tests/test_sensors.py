@@ -49,8 +49,8 @@ class Pinch:
 
     def step(self, palm=None, palm_vel=(0.0, 0.0)):
         w = self.world
-        meas, contacts = self.sensors.measure()
-        self.friction.update(contacts, self.sensors.phalanx_states)
+        meas, contacts, phalanx_states = self.sensors.measure()
+        self.friction.update(contacts, phalanx_states)
         q, v = meas.q, meas.v
         MODEL.update(q, v)
         tau = MODEL.gravity(q)[FI] + 20.0 * (self.q_ref - q[FI]) - 0.06 * v[FI]
@@ -81,7 +81,7 @@ def test_pad_force_and_cop_match_the_contact(product_id, d):
     where the patch reaches the pad's end); the proximal pads feel nothing."""
     h = _pinch_in_air(product_id, d)
     try:
-        meas, contacts = h.sensors.measure()
+        meas, contacts, _states = h.sensors.measure()
         assert isinstance(meas, Measurement)
         assert meas.time_s == h.world.time_s
         q, v = h.world.gripper_joint_states()
@@ -156,7 +156,7 @@ def test_noisy_pads_are_seeded_and_deterministic():
     for seed in (7, 7):
         h = _pinch_in_air("nominal_ball", 0.02628, steps=20, noise=noise, rng=np.random.default_rng(seed))
         try:
-            meas, contacts = h.sensors.measure()
+            meas, contacts, _states = h.sensors.measure()
             forces.append([r.force_n for r in meas.pads])
             clean = {c.pad: c.normal_force_n for c in contacts}
         finally:

@@ -3,7 +3,7 @@ determinism, independence of worlds in one process, and input validation.
 
 The held-ball set-up used here and in tests/test_friction.py and tests/test_sensors.py:
 the palm placed so that both distal phalanges are vertical and touch the ball at its
-equator (as ``sim.scenario._grasp_pose`` does), 26.28 mm below the distal joints (the
+equator (as ``sdh_control.sequencer.grasp_pose`` does), 26.28 mm below the distal joints (the
 thesis' contact distance d), the ball in the air well above the pick box floor.
 """
 
@@ -88,8 +88,8 @@ class HeldBall:
 
     def step(self, extra_fz: float = 0.0) -> None:
         w = self.world
-        meas, self.contacts = self.sensors.measure()
-        self.friction.update(self.contacts)
+        meas, self.contacts, phalanx_states = self.sensors.measure()
+        self.friction.update(self.contacts, phalanx_states)
         pos, vel, acc = ((self.palm, (0.0, 0.0), (0.0, 0.0)) if self.shake is None
                          else self.shake.sample(w.time_s))
         tau = None

@@ -1,0 +1,95 @@
+"""The time series of a run: one row per recorded control tick (see :mod:`sim.metrics` for
+what is derived from them)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sdh_control.grasp_controller import ControlOutput
+from sdh_control.measurement import Measurement
+from sim.sensors import TrueContact
+
+__all__ = ["Recorder", "finger_contact_summary"]
+
+
+class Recorder:
+    """Preallocated time series, filled one row per recorded step (grown when full).
+
+    Parameters
+    ----------
+    n: expected number of rows; n_spheres: spheres of the item (their centres are kept too).
+    """
+
+    FIELDS = (
+        "t", "phase", "fn_ref", "fn_meas", "fn_true", "gqm", "slip_raw_1", "slip_raw_2",
+        "slip_f_1", "slip_f_2", "palm_x", "palm_z", "item_x", "item_z", "est_x", "est_z",
+        "pen_max", "tau_1", "tau_2", "tau_3", "tau_4", "kinetic",
+        "q_1", "q_2", "q_3", "q_4", "mass_est",
+        "c1_x", "c1_z", "c1_fx", "c1_fz", "c2_x", "c2_z", "c2_fx", "c2_fz",
+    )
+
+    def __init__(self, n: int, n_spheres: int) -> None:
+        self.buf = np.full((n, len(self.FIELDS)), np.nan)
+        self.spheres = np.full((n, n_spheres, 2), np.nan)
+        self.n = 0
+
+    def add(self, spheres: np.ndarray, row: tuple[float, ...]) -> None:
+        """One row, the values in ``FIELDS`` order, and the sphere centres (n, 3) [m]."""
+        i = self.n
+        if i >= len(self.buf):
+            self.buf = np.concatenate([self.buf, np.full_like(self.buf, np.nan)])
+            self.spheres = np.concatenate([self.spheres, np.full_like(self.spheres, np.nan)])
+        self.buf[i] = row
+        self.spheres[i] = spheres[:, ::2]  # (x, z) of each sphere
+        self.n += 1
+
+    def add_tick(
+        self, t: float, phase_index: int, out: ControlOutput, meas: Measurement, contacts: list[TrueContact],
+        spheres: np.ndarray, centre: list[float], q: list[float], tau: list[float], penetration_m: float,
+        kinetic: float,
+    ) -> None:
+        """The row of one control tick: the controller's output, the measurement, and the
+        simulator's truth (contacts, sphere centres, the gripped ``centre``); ``q`` and
+        ``tau`` as plain floats, ``kinetic`` the number of phalanges with kinetic friction."""
+        cf = finger_contact_summary(contacts)
+        est = out.estimate
+        self.add(spheres, (
+            t, phase_index, out.fn_ref_n, meas.grip_force_n,
+            sum(c.normal_force_n for c in contacts), out.gqm,
+            out.slip_raw[0], out.slip_raw[1], out.slip_filtered[0], out.slip_filtered[1],
+            q[0], q[1], centre[0], centre[2],
+            float(est.pose[0]) if est is not None else math.nan, float(est.pose[1]) if est is not None else math.nan,
+            penetration_m, tau[0], tau[1], tau[2], tau[3], kinetic,
+            q[2], q[3], q[4], q[5], out.mass_kg,
+            *cf[0], *cf[1],
+        ))
+
+    def result(self, radii_m: np.ndarray) -> dict[str, np.ndarray]:
+        """The series by field name, ``spheres_xz`` (rows, spheres, 2) and ``radii_m``."""
+        out = {k: self.buf[: self.n, j].copy() for j, k in enumerate(self.FIELDS)}
+        out["spheres_xz"] = self.spheres[: self.n].copy()
+        out["radii_m"] = radii_m
+        return out
+
+
+def finger_contact_summary(contacts: list[TrueContact]) -> list[tuple[float, float, float, float]]:
+    """Per finger: force-weighted contact point (x, z) and total contact force on the item
+    (normal plus friction, world x, z) [m, N]; NaN without contact."""
+    out = []
+    for f in ("f1_", "f2_"):
+        total = px = pz = fx = fz = 0.0
+        for c in contacts:
+            if c.phalanx.startswith(f):
+                n, p, fr, fn = c.normal, c.point, c.friction_n, c.normal_force_n
+                total += fn
+                px += fn * p[0]
+                pz += fn * p[2]
+                fx -= fn * n[0] + fr[0]
+                fz -= fn * n[2] + fr[2]
+        if total <= 0:
+            out.append((math.nan, math.nan, 0.0, 0.0))
+        else:
+            out.append((px / total, pz / total, fx, fz))
+    return out
