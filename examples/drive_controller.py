@@ -1,14 +1,19 @@
-"""Drive ``sdh_control.GraspController`` from your own code, the way an SDH driver would.
+"""Drive a pick with ``sdh_control`` from your own code, the way an SDH driver would.
 
 Every control tick: read a :class:`~sdh_control.measurement.Measurement` (joint encoders, the
-arm's palm position, the four tactile pads), ask the controller for finger torques, send them.
-The controller never sees the item's true mass, friction or stiffness.
+arm's palm position, the four tactile pads), hand it to the pick sequence
+(:class:`~sdh_control.sequencer.PickSequence`, which runs the phases and calls the
+:class:`~sdh_control.grasp_controller.GraspController`), and send what it returns: the finger
+torques to the hand, the palm set-point to the arm. The controller never sees the item's true
+mass, friction or stiffness; the grasp pose comes from the hand's own dimensions (the URDF,
+through ``HandModel.geometry()``) and the item's size as a vision system would report it.
 
 Here the "hardware" is the pybullet simulator (``sim.world`` + ``sim.sensors``), wrapped in
-:class:`StandInHardware`; replace its three methods by your driver's calls. Everything the
+:class:`StandInHardware`; replace its methods by your driver's calls. Everything the
 controller does goes through ``sdh_control`` only.
 
-Run: ``python examples/drive_controller.py`` (about 2 s of simulated time).
+Run: ``python examples/drive_controller.py`` (a whole pick and place, about 4 s of simulated
+time: close, squeeze, load with its tugs and lift-off, transport to the place box, hold).
 """
 
 from __future__ import annotations
@@ -21,11 +26,13 @@ import numpy as np
 from sdh_control.config import ControllerConfig
 from sdh_control.grasp_controller import GraspController
 from sdh_control.measurement import Measurement
-from sdh_control.model import HandModel, PadPoint
-from sdh_control.trajectory import Hold, PalmTrajectory, synchronised_segment
+from sdh_control.model import HandModel
+from sdh_control.sequencer import PickSequence, SequenceConfig, Status, grasp_pose
 
 DT = 0.0005  # control period [s] (2 kHz)
-RADIUS = 0.05  # the item's size as a vision system would report it [m]
+CENTRE = (0.0, 0.05)  # the item's centre (x, z) as a vision system would report it [m]
+RADIUS = 0.05  # and its size [m]
+OPENING = 0.25  # how far open the approach leaves the fingers [rad]
 
 
 class StandInHardware:
@@ -47,8 +54,8 @@ class StandInHardware:
     def read(self) -> Measurement:
         # real driver: joint encoders + velocities, the arm's palm position, the pad frames
         # (taxel pressures -> sdh_control.tactile.read_pad) sampled at the control rate
-        meas, contacts = self.sensors.measure()
-        self.friction.update(contacts, self.sensors.phalanx_states)  # simulator only: static / kinetic friction
+        meas, contacts, phalanx_states = self.sensors.measure()
+        self.friction.update(contacts, phalanx_states)  # simulator only: static / kinetic friction
         return meas
 
     def command(self, tau_nm: np.ndarray, palm_setpoint) -> None:
@@ -62,73 +69,39 @@ class StandInHardware:
         self.world.close()
 
 
-def approach_pose(model: HandModel, centre_xz: tuple[float, float], radius: float) -> tuple[tuple[float, float], tuple[float, ...]]:
-    """Palm position and open finger angles around a ball (what the arm's approach delivers):
-    the distal phalanges vertical, touching the ball's equator once closed; 0.25 rad open."""
-    a, c, e = 0.02858, 0.0865, 0.01283  # SDH geometry [m] (docs/model.md)
-    theta = math.asin((a - e - radius) / c)  # proximal angle at which the pads touch
-    model.update(model.configuration((0.0, 0.0), np.array([theta, -theta, theta, -theta])))
-    pad_z = model.pad_point_world(PadPoint("f1_distal_pad", 0.021))[2]  # palm at z = 0
-    t_open = theta - 0.25
-    return (centre_xz[0], centre_xz[1] - pad_z), (t_open, -t_open, t_open, -t_open)
-
-
 def report(phase: str, meas: Measurement, out) -> None:
-    ref = "  -- " if math.isnan(out.fn_ref_n) else f"{out.fn_ref_n:5.2f}"  # NaN while closing
+    ref = "  -- " if math.isnan(out.fn_ref_n) else f"{out.fn_ref_n:5.2f}"  # NaN before the squeeze
     gqm = "  --  " if math.isnan(out.gqm) else f"{out.gqm:.4f}"
-    print(f"{phase:8s} t = {meas.time_s:5.3f} s  f_n,ref = {ref} N  measured = {meas.grip_force_n:5.2f} N  "
+    print(f"{phase:9s} ends t = {meas.time_s:5.3f} s  f_n,ref = {ref} N  measured = {meas.grip_force_n:5.2f} N  "
           f"GQM = {gqm}  mass estimate = {out.mass_kg:.3f} kg")
 
 
 def main() -> int:
-    model = HandModel()
+    model = HandModel()  # the shipped planar SDH URDF: dynamics and dimensions
     ctl = GraspController(model, ControllerConfig(rate_hz=1.0 / DT))  # defaults: gamma 70, Kp 100, Kd 500
-    palm, fingers = approach_pose(model, (0.0, RADIUS), RADIUS)
-    hw = StandInHardware(palm, fingers)
-    at_rest = (palm, (0.0, 0.0), (0.0, 0.0))
+    pose = grasp_pose(model.geometry(), RADIUS)
+    palm = pose.palm_xz(CENTRE)  # where the arm's approach leaves the palm
+    hw = StandInHardware(palm, pose.finger_angles(OPENING))
+    sequence = PickSequence(ctl, palm, SequenceConfig())
     try:
-        # 1. close until both fingers feel the ball
+        meas = hw.read()
+        last = None  # the last tick that ran the controller, and its measurement
         while True:
-            meas = hw.read()
-            out, touching = ctl.close(meas)
-            if touching and ctl.start_grasp(meas):
+            tick = sequence.step(meas)
+            if last is not None and tick.phase is not last[0].phase:
+                report(last[0].phase.value, last[1], last[0].output)
+            if tick.status is Status.DONE:
                 break
-            if meas.time_s > 1.5:
-                print("the fingers closed without feeling the item")
+            if tick.status is not Status.RUNNING:  # LOST or NO_GRASP: stop the arm, open the hand
+                print(f"{tick.reason} at t = {tick.lost_at_s:.3f} s")
                 return 1
-            hw.command(out.tau_nm, at_rest)
-        report("closed", meas, out)
-        # 2. squeeze: the reference ramps from the contact force to fn_init in 0.15 s
-        t0 = meas.time_s
-        while meas.time_s - t0 < 0.3:
-            out = ctl.grasp(meas, at_rest, "squeeze", ramp=(meas.time_s - t0) / 0.15)
-            hw.command(out.tau_nm, at_rest)
+            hw.command(tick.output.tau_nm, tick.setpoint)
+            last = (tick, meas)
             meas = hw.read()
-        report("squeeze", meas, out)
-        # 3. load: lift 20 mm slowly; extremum seeking probes while the palm moves
-        top = (palm[0], palm[1] + 0.02)
-        lift = synchronised_segment(palm, top, a_path=0.5, v_path=0.05)
-        t0 = meas.time_s
-        plan = PalmTrajectory(phases=((t0, lift), (t0 + lift.duration, Hold(top, 0.4))))
-        while meas.time_s < t0 + lift.duration + 0.1:
-            sp = plan.sample(meas.time_s)
-            out = ctl.grasp(meas, sp, "load", probing=meas.time_s < t0 + lift.duration)
-            hw.command(out.tau_nm, sp)
-            meas = hw.read()
-        report("load", meas, out)
-        # 4. move: hold in the air (a transport would feed the arm's path here)
-        t1 = meas.time_s
-        while meas.time_s < t1 + 0.3:
-            sp = plan.sample(meas.time_s)
-            out = ctl.grasp(meas, sp, "move")
-            if not (meas.finger_in_contact(1) and meas.finger_in_contact(2)):
-                print(f"lost the item at t = {meas.time_s:.3f} s")
-                return 1
-            hw.command(out.tau_nm, sp)
-            meas = hw.read()
-        report("move", meas, out)
+        report(last[0].phase.value, last[1], last[0].output)
+        out, meas = last[0].output, last[1]
         print(f"held: f_n,ref = {out.fn_ref_n:.2f} N, measured grip force = {meas.grip_force_n:.2f} N, "
-              f"GQM = {out.gqm:.4f}")
+              f"GQM = {out.gqm:.4f}, {sequence.tugs} tug(s)")
         return 0
     finally:
         hw.close()

@@ -357,3 +357,20 @@ def test_proximal_pad_contact_gives_finite_torques(hand):
     assert ctl.start_grasp(m)
     out = ctl.grasp(m, PALM, MOVE)
     assert np.all(np.isfinite(out.tau_nm))
+
+
+def test_external_position_replaces_only_the_fed_back_centre(hand):
+    """An object centre from another sensor (x, z) replaces the estimated centre in the
+    computed torque's feedback: the pose error shifts by exactly the offset (1e-12 m), the
+    angle error and the captured desired pose stay the estimate's; the estimate's own
+    position gives the same torques bit for bit."""
+    ref, same, shifted = grasped(hand), grasped(hand), grasped(hand)
+    est = ref.estimator.estimate(meas())
+    a = ref.grasp(meas(), PALM, SQUEEZE, ramp=1.0)
+    b = same.grasp(meas(), PALM, SQUEEZE, ramp=1.0, external_position=(est.pose[0], est.pose[1]))
+    assert a.tau_nm.tobytes() == b.tau_nm.tobytes()
+    dx, dz = 0.002, -0.001
+    c = shifted.grasp(meas(), PALM, SQUEEZE, ramp=1.0, external_position=(est.pose[0] + dx, est.pose[1] + dz))
+    np.testing.assert_allclose(c.ct.error - a.ct.error, [dx, dz, 0.0], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(shifted.x_offset, ref.x_offset)
+    assert np.linalg.norm(c.tau_nm - a.tau_nm) > 1e-4  # and the law answers it
