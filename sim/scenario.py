@@ -165,9 +165,10 @@ def _run(
         meas, contacts, phalanx_states = sensors.measure()
         c1 = clock()
         friction.update(contacts, phalanx_states)
-        state = item.read_state(world)  # after the friction switch's own item reads
         c2 = clock()
-        stages["sense"] += c1 - c0
+        state = item.read_state(world)  # the simulator's truth, after the friction switch's own reads
+        c2b = clock()
+        stages["sense"] += (c1 - c0) + (c2b - c2)
         stages["friction"] += c2 - c1
         spheres = state.positions  # every sphere; row 0 is the gripped one
         centre = spheres[0].tolist()
@@ -189,7 +190,7 @@ def _run(
         world.set_finger_torques(tau)
         item.apply_internal_forces(world, state)
         c4 = clock()
-        stages["control"] += c3 - c2
+        stages["control"] += c3 - c2b
         stages["actuate"] += c4 - c3
         # --- monitoring: the simulation's health first, then the sequence's and the truth's loss
         pen = max((c.penetration_m for c in contacts), default=0.0)
