@@ -25,17 +25,28 @@ from sdh_control.grasp import (
 from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator, sphere_centre
 from sdh_control.extremum_seeking import ESCParams, ExtremumSeeking, plan_excitation
 from sdh_control.config import ControllerConfig
-from sdh_control.grasp_controller import ControlOutput, GraspController
+from sdh_control.grasp_controller import GRASP_MODES, ControllerMode, ControlOutput, GraspController
 from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
 from sdh_control.measurement import Measurement
 from sdh_control.model import FINGER_JOINTS, PAD_FRAMES, HandModel, JointLimits, PadPoint
 from sdh_control.planar_kernels import planar_grasp_matrix
+from sdh_control.sequencer import PHASES, GraspPose, Phase, PickSequence, SequenceConfig, SequenceTick, Status, grasp_pose
 from sdh_control.tactile import DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, SlipFilter, SlipFilterParams, read_pad
 from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, Shake, TrapezoidProfile
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "GRASP_MODES",
+    "PHASES",
+    "ControllerMode",
+    "GraspPose",
+    "Phase",
+    "PickSequence",
+    "SequenceConfig",
+    "SequenceTick",
+    "Status",
+    "grasp_pose",
     "DISTAL_PAD",
     "PROXIMAL_PAD",
     "ControllerConfig",

@@ -79,16 +79,16 @@ def measure_io_floor(repeats: int = 3, steps: int = 2000) -> dict[str, float]:
     import pybullet as pb
 
     from sdh_control.model import HandModel, PadPoint
+    from sdh_control.sequencer import grasp_pose
     from sim.builders import build_product, rest_centre_height
     from sim.products import get_product
-    from sim.scenario import _grasp_pose
     from sim.sensors import PadSensors
     from sim.world import World
 
     ball = get_product("nominal_ball")
     geom = HandModel().geometry()
-    theta, d_contact = _grasp_pose(geom, ball.grip_radius_m)
-    theta += 0.02  # a little past the touching angle: the pads press into the ball
+    pose = grasp_pose(geom, ball.grip_radius_m)
+    theta, d_contact = pose.proximal_rad + 0.02, pose.contact_m  # a little past touching: the pads press in
     z = rest_centre_height(ball)
     palm = (0.0, z + d_contact + geom.b + geom.c * math.cos(theta))
     world = World(carriage_start=palm, finger_start=(theta, -theta, theta, -theta))
@@ -120,7 +120,6 @@ def measure_io_floor(repeats: int = 3, steps: int = 2000) -> dict[str, float]:
                 forces=[5000.0] * 2, positionGains=[0.2, 0.2], velocityGains=[1.0, 1.0], physicsClientId=cid,
             )
             pb.setJointMotorControlArray(gid, fj, pb.TORQUE_CONTROL, forces=hold, physicsClientId=cid)
-            world.invalidate_state_cache()  # the sphere positions are read afresh, as after a step
             world.sphere_positions_of(item.bodies)
 
         def step() -> None:

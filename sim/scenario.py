@@ -97,13 +97,6 @@ class _Recorder:
         return out
 
 
-def _grasp_pose(geom, radius: float) -> tuple[float, float]:
-    """(proximal angle [rad], contact distance [m]) of :func:`sdh_control.sequencer.grasp_pose`;
-    kept for ``sim.bench`` until it imports that."""
-    pose = grasp_pose(geom, radius)
-    return pose.proximal_rad, pose.contact_m
-
-
 def run_scenario(
     config: ScenarioConfig, *, world_config: WorldConfig | None = None, progress=None, time_stages: bool = False,
 ) -> RunResult:

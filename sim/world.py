@@ -537,11 +537,6 @@ class World:
         """:meth:`planar_rows` as an array, one row per item (n, 4) [m, m/s]."""
         return np.array(self.planar_rows(items))
 
-    def invalidate_state_cache(self) -> None:
-        """Does nothing: the world keeps no cache of item states any more (a tick reads them
-        once, :meth:`sim.builders.Item.read_state`, and passes them on). Kept until
-        ``sim.bench`` stops calling it."""
-
     def apply_planar_forces(self, items: Sequence[PlanarBody], forces_n: np.ndarray) -> None:
         """Forces (fx, fz) [N] (n, 2) on several items' planar chains for the next step, as
         :meth:`apply_planar_force` item by item."""
