@@ -8,7 +8,7 @@ torques to the hand, the palm set-point to the arm. The controller never sees th
 mass, friction or stiffness; the grasp pose comes from the hand's own dimensions (the URDF,
 through ``HandModel.geometry()``) and the item's size as a vision system would report it.
 
-Here the "hardware" is the pybullet simulator (``sim.world`` + ``sim.sensors``), wrapped in
+Here the "hardware" is the pybullet simulator (``sim.physics.world`` + ``sim.physics.sensors``), wrapped in
 :class:`StandInHardware`; replace its methods by your driver's calls. Everything the
 controller does goes through ``sdh_control`` only.
 
@@ -39,11 +39,11 @@ class StandInHardware:
     """The simulated SDH on its arm carriage, with a nominal ball on the pick box floor."""
 
     def __init__(self, palm_xz: tuple[float, float], fingers: tuple[float, ...]) -> None:
-        from sim.builders import build_product
-        from sim.friction import FrictionModel, FrictionSwitch
-        from sim.products import get_product
-        from sim.sensors import PadSensors
-        from sim.world import World, WorldConfig
+        from sim.physics.builders import build_product
+        from sim.physics.friction import FrictionModel, FrictionSwitch
+        from sim.physics.products import get_product
+        from sim.physics.sensors import PadSensors
+        from sim.physics.world import World, WorldConfig
 
         ball = get_product("nominal_ball")
         self.world = World(WorldConfig(dt_s=DT), carriage_start=palm_xz, finger_start=fingers)

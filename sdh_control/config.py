@@ -20,8 +20,8 @@ class ControllerConfig:
     Flat, as a driver sets them; the parameters of the parts (:attr:`ct_gains`,
     :attr:`esc_params`, :attr:`slip_filter_params`) are built from them here, once, and
     their defaults are the parts' own (one default per parameter). In the simulator the
-    control rate is the run's: :class:`sim.config.ScenarioConfig` requires
-    ``rate_hz == 1 / dt_s`` and :func:`sim.run_config.resolve` sets it so.
+    control rate is the run's: :class:`sim.config.scenario_config.ScenarioConfig` requires
+    ``rate_hz == 1 / dt_s`` and :func:`sim.config.run_config.resolve` sets it so.
 
     Attributes
     ----------

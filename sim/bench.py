@@ -37,15 +37,15 @@ import sys
 import time
 from typing import Any, Sequence
 
-from sim.batch import run_batch
+from sim.batch.pool import run_batch
 from sim.cli import one_line
 
 __all__ = ["main", "run", "measure_loop", "measure_io_floor", "measure_rtf", "measure_sweep"]
 
 
 def _pick(product: str, dt_s: float, time_stages: bool = False):
-    from sim.run_config import resolve
-    from sim.scenario import run_scenario
+    from sim.config.run_config import resolve
+    from sim.run.scenario import run_scenario
 
     return run_scenario(resolve({"product": product, "dt_s": dt_s}), time_stages=time_stages)
 
@@ -80,10 +80,10 @@ def measure_io_floor(repeats: int = 3, steps: int = 2000) -> dict[str, float]:
 
     from sdh_control.model import HandModel, PadPoint
     from sdh_control.sequencer import grasp_pose
-    from sim.builders import build_product, rest_centre_height
-    from sim.products import get_product
-    from sim.sensors import PadSensors
-    from sim.world import World
+    from sim.physics.builders import build_product, rest_centre_height
+    from sim.physics.products import get_product
+    from sim.physics.sensors import PadSensors
+    from sim.physics.world import World
 
     ball = get_product("nominal_ball")
     geom = HandModel().geometry()

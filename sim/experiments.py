@@ -20,8 +20,8 @@ INV    every product with our default settings and with the thesis' (held, peak 
 
 The thesis runs use the thesis' settings (the ``thesis`` preset, ``sim/data/presets/thesis.toml``:
 gamma 50, Kp 100, Kd 500, no load phase, no mass estimate); E5 to E8 also run our defaults for
-comparison. Every run is resolved by :func:`sim.run_config.resolve` and run by
-:func:`sim.batch.run_batch` (the sweeps' pool).
+comparison. Every run is resolved by :func:`sim.config.run_config.resolve` and run by
+:func:`sim.batch.pool.run_batch` (the sweeps' pool).
 """
 
 from __future__ import annotations
@@ -37,23 +37,23 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from sim.batch import run_batch
+from sim.batch.pool import run_batch
 from sim.cli import InputError, OneLineParser
-from sim.config import ScenarioConfig
-from sim.metrics import grasped_mask, item_bounds, run_metrics
-from sim.results_store import sweep_results
-from sim.run_config import resolve
-from sim.scenario import RunResult, run_scenario
-from sim.sweep_file import load_sweep
-from sim.sweep_runner import run_sweep
-from sim.sweep_table import gqm_table
+from sim.config.scenario_config import ScenarioConfig
+from sim.analysis.metrics import grasped_mask, item_bounds, run_metrics
+from sim.batch.results_store import sweep_results
+from sim.config.run_config import resolve
+from sim.run.scenario import RunResult, run_scenario
+from sim.batch.sweep_file import load_sweep
+from sim.batch.sweep_runner import run_sweep
+from sim.batch.sweep_table import gqm_table
 
 __all__ = ["EXPERIMENTS", "main", "run_experiment"]
 
 
 def _config(product: str, *, thesis: bool, excite: bool = False, mu_static: float | None = None,
             mu_kinetic: float | None = None, **ctl: Any) -> ScenarioConfig:
-    """One run's configuration, resolved as a sweep's (:func:`sim.run_config.resolve`)."""
+    """One run's configuration, resolved as a sweep's (:func:`sim.config.run_config.resolve`)."""
     return resolve({"product": product, "thesis": thesis, "excite": excite, "mu_static": mu_static,
                          "mu_kinetic": mu_kinetic, **ctl})
 
@@ -335,7 +335,7 @@ def e8(out: Path, workers: int, progress) -> dict[str, Any]:
 def inventory(out: Path, workers: int, progress) -> dict[str, Any]:
     """Every product of the inventory with the default settings (issue 4's 'Must show'), and
     with the thesis' settings for comparison."""
-    from sim.products import product_ids
+    from sim.physics.products import product_ids
 
     configs = {}
     for pid in product_ids():

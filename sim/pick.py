@@ -14,11 +14,11 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from sim.cli import InputError, OneLineParser, one_line
-from sim.config import ScenarioConfig
-from sim.metrics import item_bounds, run_metrics
-from sim.products import load_inventory, load_product_file
-from sim.run_config import load_config, resolve, save_config
-from sim.scenario import RunResult, run_scenario
+from sim.config.scenario_config import ScenarioConfig
+from sim.analysis.metrics import item_bounds, run_metrics
+from sim.physics.products import load_inventory, load_product_file
+from sim.config.run_config import load_config, resolve, save_config
+from sim.run.scenario import RunResult, run_scenario
 
 __all__ = ["main", "run", "config_of", "summary_text", "build_parser"]
 
@@ -71,7 +71,7 @@ def config_of(
     dt: float | None = None,
     ground_truth: bool | None = None,
 ) -> ScenarioConfig:
-    """The run's configuration (:func:`sim.run_config.resolve`): the run file ``config`` (or
+    """The run's configuration (:func:`sim.config.run_config.resolve`): the run file ``config`` (or
     the defaults), the thesis' preset if ``thesis``, then every option given (None: not given)."""
     options = {"product": product, "product_file": None if product_file is None else str(product_file),
                "gamma": gamma, "kp": kp, "kd": kd, "fn_init_n": fn_init, "constant_force_n": constant_force,
@@ -175,11 +175,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             Path(args.json).write_text(text + "\n")
     if args.plot is not None:
-        from sim.plots import plot_run
+        from sim.analysis.plots import plot_run
 
         plot_run(result, item_bounds(result), args.plot)
     if args.animate is not None:
-        from sim.animate import animate_run
+        from sim.analysis.animate import animate_run
 
         try:
             animate_run(result, args.animate, fps=args.fps)

@@ -1,7 +1,7 @@
-"""``python -m sim.sweep``: run a sweep file (:mod:`sim.sweep_file`) into its JSONL results file.
+"""``python -m sim.sweep``: run a sweep file (:mod:`sim.batch.sweep_file`) into its JSONL results file.
 
-The sweep API lives in :mod:`sim.sweep_file` (files), :mod:`sim.sweep_runner` (running),
-:mod:`sim.results_store` (the JSONL store) and :mod:`sim.sweep_table` (GQM measures); its
+The sweep API lives in :mod:`sim.batch.sweep_file` (files), :mod:`sim.batch.sweep_runner` (running),
+:mod:`sim.batch.results_store` (the JSONL store) and :mod:`sim.batch.sweep_table` (GQM measures); its
 names are re-exported here for convenience (``from sim.sweep import load_sweep, run_sweep``).
 
 Exit status: 0 when every run was done (failed or diverged runs are recorded results),
@@ -18,11 +18,11 @@ from pathlib import Path
 from typing import Any, Sequence, TextIO
 
 from sim.cli import InputError, OneLineParser, one_line
-from sim.results_store import load_results, sweep_results
-from sim.run_config import PARAMETERS, resolve as build_config, run_key
-from sim.sweep_file import Sweep, SweepRun, load_sweep, shipped_sweeps, sweep_from_mapping
-from sim.sweep_runner import SweepInterrupted, SweepSummary, run_sweep
-from sim.sweep_table import gqm_table
+from sim.batch.results_store import load_results, sweep_results
+from sim.config.run_config import PARAMETERS, resolve as build_config, run_key
+from sim.batch.sweep_file import Sweep, SweepRun, load_sweep, shipped_sweeps, sweep_from_mapping
+from sim.batch.sweep_runner import SweepInterrupted, SweepSummary, run_sweep
+from sim.batch.sweep_table import gqm_table
 
 __all__ = [
     "main", "run", "build_parser", "ProgressBar",

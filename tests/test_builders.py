@@ -1,4 +1,4 @@
-"""Tests for sim.builders: the inventory's products as pybullet bodies.
+"""Tests for sim.physics.builders: the inventory's products as pybullet bodies.
 
 The pendulum swings with the physical-pendulum period; the net carries the whole 0.250 kg,
 keeps every orange inside while shaken at +-3 m/s^2 at 0.5 ms and 1 ms, and its links stay
@@ -17,10 +17,10 @@ import pytest
 from matplotlib.path import Path as MplPath
 
 from sdh_control.trajectory import Shake
-import sim.builders as B
-from sim.builders import Item, build_product, rest_centre_height
-from sim.products import BallProduct, NetProduct, PendulumProduct, get_product
-from sim.world import World, WorldConfig
+import sim.physics.builders as B
+from sim.physics.builders import Item, build_product, rest_centre_height
+from sim.physics.products import BallProduct, NetProduct, PendulumProduct, get_product
+from sim.physics.world import World, WorldConfig
 
 G = 9.81
 

@@ -1,4 +1,4 @@
-"""Tests for sim.friction: Coulomb hold and slip between the pads and a held ball, the
+"""Tests for sim.physics.friction: Coulomb hold and slip between the pads and a held ball, the
 static/kinetic switch with hysteresis, and the pair coefficient as the product of both
 links' ``lateralFriction``.
 
@@ -18,11 +18,11 @@ import pytest
 
 from oracles import point_jacobian
 from sdh_control.model import HandModel, PadPoint
-from sim.builders import build_product
-from sim.friction import FrictionModel, FrictionSwitch
-from sim.products import get_product
-from sim.sensors import PadSensors
-from sim.world import World
+from sim.physics.builders import build_product
+from sim.physics.friction import FrictionModel, FrictionSwitch
+from sim.physics.products import get_product
+from sim.physics.sensors import PadSensors
+from sim.physics.world import World
 
 G = 9.81
 A, B, C, E = 0.02858, 0.098, 0.0865, 0.01283  # SPEC section 3 [m]

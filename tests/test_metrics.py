@@ -1,4 +1,4 @@
-"""sim.metrics.run_metrics on real (short) runs: definitions, the true item's bounds,
+"""sim.analysis.metrics.run_metrics on real (short) runs: definitions, the true item's bounds,
 NaN -> None, standard JSON."""
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import pytest
 
 from sdh_control.grasp import force_bounds
 from sdh_control.config import ControllerConfig
-from sim.metrics import GRASPED_PHASES, item_bounds, run_metrics
-from sim.products import BallProduct, Friction, get_product
-from sim.config import ScenarioConfig
-from sim.scenario import PHASES, run_scenario
+from sim.analysis.metrics import GRASPED_PHASES, item_bounds, run_metrics
+from sim.physics.products import BallProduct, Friction, get_product
+from sim.config.scenario_config import ScenarioConfig
+from sim.run.scenario import PHASES, run_scenario
 
 CLI_KEYS = (
     "product", "held", "lost_at_s", "sim_time_s", "wall_time_s", "real_time_factor",

@@ -1,4 +1,4 @@
-"""Tests for sim.pad_synthesis: patch radius, taxel integration, force and COP, sensor noise."""
+"""Tests for sim.physics.pad_synthesis: patch radius, taxel integration, force and COP, sensor noise."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy import integrate
 
 from sdh_control.tactile import DISTAL_PAD, PROXIMAL_PAD, SlipFilter, read_pad
-from sim.pad_synthesis import (
+from sim.physics.pad_synthesis import (
     MIN_PATCH_RADIUS_PITCHES,
     SensorNoise,
     contact_patch_radius,

@@ -17,9 +17,9 @@ import pytest
 from PIL import Image
 
 import sim.pick as pick
-from sim.animate import frame_indices
-from sim.metrics import run_metrics
-from sim.products import product_ids
+from sim.analysis.animate import frame_indices
+from sim.analysis.metrics import run_metrics
+from sim.physics.products import product_ids
 from user_items import ball_toml
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""Tests of sim.plots (PNG of a run) and sim.animate (GIF/MP4 of a run)."""
+"""Tests of sim.analysis.plots (PNG of a run) and sim.analysis.animate (GIF/MP4 of a run)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
-import sim.animate as animate_mod
+import sim.analysis.animate as animate_mod
 from sdh_control.grasp import force_bounds
 from sdh_control.model import HandModel
-from sim.animate import (
+from sim.analysis.animate import (
     DISTAL_LENGTH_M,
     PHALANX_WIDTH_M,
     PROXIMAL_LENGTH_M,
@@ -25,10 +25,10 @@ from sim.animate import (
     gripper_outlines,
     phase_spans,
 )
-from sim.plots import outcome_text, plot_run
-from sim.products import get_product
-from sim.config import ScenarioConfig
-from sim.scenario import run_scenario
+from sim.analysis.plots import outcome_text, plot_run
+from sim.physics.products import get_product
+from sim.config.scenario_config import ScenarioConfig
+from sim.run.scenario import run_scenario
 
 A, B = 0.02858, 0.098  # proximal joints at (-+A, -B) in the palm frame [m]
 

@@ -1,4 +1,4 @@
-"""Tests for sim.products: the thesis inventory (Table 5-4) and product validation."""
+"""Tests for sim.physics.products: the thesis inventory (Table 5-4) and product validation."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.products import (
+from sim.physics.products import (
     BallProduct,
     Friction,
     NetProduct,

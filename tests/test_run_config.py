@@ -1,4 +1,4 @@
-"""sim.run_config: one resolution of a run's configuration, presets as data, run files that
+"""sim.config.run_config: one resolution of a run's configuration, presets as data, run files that
 read back to the same run, the control rate defined once; and no import circles."""
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from sdh_control.computed_torque import CTGains
 from sdh_control.config import ControllerConfig
 from sdh_control.extremum_seeking import ESCParams
 from sdh_control.tactile import SlipFilterParams
-from sim.config import ScenarioConfig
-from sim.products import get_product
-from sim.run_config import (
+from sim.config.scenario_config import ScenarioConfig
+from sim.physics.products import get_product
+from sim.config.run_config import (
     PARAMETERS, config_from_mapping, config_to_mapping, load_config, load_preset, presets, resolve, run_key,
     save_config,
 )

@@ -1,4 +1,4 @@
-"""The closed-loop pick and place (sim.scenario): physics-necessary outcomes, the defaults on
+"""The closed-loop pick and place (sim.run.scenario): physics-necessary outcomes, the defaults on
 the inventory, determinism.
 
 Fast core (default suite): one full pick of the nominal ball with the defaults and two short
@@ -18,10 +18,10 @@ from sdh_control.config import ControllerConfig
 from sdh_control.grasp_kinematics import grasp_kinematics
 from sdh_control.model import HandModel, PadPoint
 from sdh_control.sequencer import SequenceConfig
-from sim.metrics import run_metrics
-from sim.products import get_product, product_ids
-from sim.config import ScenarioConfig
-from sim.scenario import PHASES, run_scenario
+from sim.analysis.metrics import run_metrics
+from sim.physics.products import get_product, product_ids
+from sim.config.scenario_config import ScenarioConfig
+from sim.run.scenario import PHASES, run_scenario
 
 NOMINAL = get_product("nominal_ball")
 BOUNDS = force_bounds(NOMINAL.evaluation_mass_kg, NOMINAL.gripper_friction.mu_static,

@@ -1,4 +1,4 @@
-"""Tests for sim.sensors: pybullet contacts -> pad coordinates -> synthesised taxel
+"""Tests for sim.physics.sensors: pybullet contacts -> pad coordinates -> synthesised taxel
 pressures -> PadReading, against pybullet's own contact (TrueContact).
 
 Set-ups: a ball held in the air between the two vertical distal pads (stiff joint PD around
@@ -18,12 +18,12 @@ from oracles import point_jacobian
 from sdh_control.measurement import Measurement
 from sdh_control.model import PAD_FRAMES, HandModel, PadPoint
 from sdh_control.tactile import DISTAL_PAD
-from sim.builders import build_product
-from sim.friction import FrictionSwitch
-from sim.pad_synthesis import SensorNoise
-from sim.products import get_product
-from sim.sensors import PadSensors
-from sim.world import World
+from sim.physics.builders import build_product
+from sim.physics.friction import FrictionSwitch
+from sim.physics.pad_synthesis import SensorNoise
+from sim.physics.products import get_product
+from sim.physics.sensors import PadSensors
+from sim.physics.world import World
 
 G = 9.81
 A, B, C, E = 0.02858, 0.098, 0.0865, 0.01283  # SPEC section 3 [m]

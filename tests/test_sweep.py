@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import sim.sweep_runner as sweep_mod  # the runner: the tests replace its _execute / run_scenario
+import sim.batch.sweep_runner as sweep_mod  # the runner: the tests replace its _execute / run_scenario
 from sdh_control.grasp import gqm_percent, time_above
 from sim.sweep import (
     SweepInterrupted, build_config, gqm_table, load_results, load_sweep, run_key, run_sweep,

@@ -1,4 +1,4 @@
-"""Tests for sim.world: soft contact (penetration = F / k), the planar constraint,
+"""Tests for sim.physics.world: soft contact (penetration = F / k), the planar constraint,
 determinism, independence of worlds in one process, and input validation.
 
 The held-ball set-up used here and in tests/test_friction.py and tests/test_sensors.py:
@@ -21,11 +21,11 @@ from sdh_control.estimation import ObjectEstimator
 from sdh_control.model import HandModel, PadPoint
 from sdh_control.tactile import DISTAL_PAD
 from sdh_control.trajectory import Shake
-from sim.builders import build_product
-from sim.friction import FrictionSwitch
-from sim.products import get_product
-from sim.sensors import PadSensors
-from sim.world import World, WorldConfig
+from sim.physics.builders import build_product
+from sim.physics.friction import FrictionSwitch
+from sim.physics.products import get_product
+from sim.physics.sensors import PadSensors
+from sim.physics.world import World, WorldConfig
 
 G = 9.81
 A, B, C, E = 0.02858, 0.098, 0.0865, 0.01283  # SPEC section 3 [m]

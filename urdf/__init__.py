@@ -1,7 +1,7 @@
 """The gripper description, shipped as package data ``sdh_control.urdf``.
 
 ``sdh_planar.urdf`` is the single source of geometry and inertia for both the Pinocchio
-model (``sdh_control.model``) and the pybullet world (``sim.world``).
+model (``sdh_control.model``) and the pybullet world (``sim.physics.world``).
 """
 
 from importlib.resources import files

@@ -24,7 +24,7 @@ from matplotlib.transforms import blended_transform_factory
 
 from sdh_control.grasp import ForceBounds
 from sdh_control.model import HandModel
-from sim.animate import BOX_COLOUR, FINGER_COLOURS, box_outlines, default_boxes, gripper_outlines, phase_spans
+from sim.analysis.animate import BOX_COLOUR, FINGER_COLOURS, box_outlines, default_boxes, gripper_outlines, phase_spans
 
 __all__ = ["plot_run", "PHASE_COLOURS", "outcome_text"]
 
@@ -219,7 +219,7 @@ def plot_run(result, bounds: ForceBounds | None, path: str | Path, *, title: str
 
     Parameters
     ----------
-    result : a :class:`sim.scenario.RunResult`.
+    result : a :class:`sim.run.scenario.RunResult`.
     bounds : the true item's gripping-force bounds (dashed lines); None draws none.
     path : output file (``.png``).
     title : first part of the title (default: the product's name); the outcome follows.

@@ -4,7 +4,7 @@ pybullet reports one contact point per finger-item pair, with a normal force and
 and no spatial distribution (SPEC section 7, measured facts). A real pad measures a pressure
 field; this module makes one, so the controller can use the same ``read_pad`` path as with a
 real SDH. Lives in ``sim`` because it stands in for the physical sensor; the taxel integration is
-compiled (:mod:`sim.pad_kernel`).
+compiled (:mod:`sim.physics.pad_kernel`).
 
 Model
 -----
@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 
 from sdh_control.tactile import PadGeometry
 from sdh_control.validation import require_finite, require_nonnegative, require_positive
-from sim.pad_kernel import GL_NODES, GL_WEIGHTS, patch_into
+from sim.physics.pad_kernel import GL_NODES, GL_WEIGHTS, patch_into
 
 __all__ = [
     "MIN_PATCH_RADIUS_PITCHES",

@@ -1,4 +1,4 @@
-"""The three kinds of product (:mod:`sim.products`): a ball, a pendulum (a gripped sphere
+"""The three kinds of product (:mod:`sim.physics.products`): a ball, a pendulum (a gripped sphere
 with chains of hanging spheres) and a net of oranges (with its layout, :class:`NetGeometry`)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from sim.product_schema import (
+from sim.physics.product_schema import (
     Friction, ProductBase, ProductError, Sphere, SphereGroup, as_float, instance, non_negative, positive,
 )
 

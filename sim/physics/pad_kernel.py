@@ -1,4 +1,4 @@
-"""Compiled (numba) taxel integration for :mod:`sim.pad_synthesis`.
+"""Compiled (numba) taxel integration for :mod:`sim.physics.pad_synthesis`.
 
 The pressure of a Hertz-like patch of radius ``a`` centred at ``(u, v)`` is proportional to
 ``sqrt(a^2 - r^2)``; a taxel reads its integral over the taxel square. Along ``u`` the

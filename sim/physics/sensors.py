@@ -1,14 +1,14 @@
 """Sensors: pybullet state -> the :class:`sdh_control.measurement.Measurement` a real SDH
 driver would deliver (joint encoders, the arm's carriage position, four tactile pads).
 
-pybullet reports one contact point per finger-item pair; :mod:`sim.pad_synthesis` spreads it
+pybullet reports one contact point per finger-item pair; :mod:`sim.physics.pad_synthesis` spreads it
 over the taxels as a contact patch sized by the penetration and the item's radius. Contacts
 that are not on a pad face (phalanx sides, fingertips, the back) are felt by no pad but are
 kept as ground truth (:class:`TrueContact`) for the metrics.
 
 :meth:`PadSensors.measure` returns a :class:`SensorReadout`: the measurement, the true
 contacts behind it, and this step's link states of the phalanges (read once for the pads, and
-what :class:`sim.friction.FrictionSwitch` needs to know how fast each contact slides).
+what :class:`sim.physics.friction.FrictionSwitch` needs to know how fast each contact slides).
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ import pybullet as pb
 from sdh_control.measurement import Measurement
 from sdh_control.model import PAD_FRAMES
 from sdh_control.tactile import DEFAULT_CONTACT_THRESHOLD_N, DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, read_pad
-from sim.pad_kernel import GL_NODES, GL_WEIGHTS, pad_frame_into, pad_frame_one
-from sim.pad_synthesis import MIN_PATCH_RADIUS_PITCHES, SensorNoise, patch_radius_unchecked
-from sim.world import World
+from sim.physics.pad_kernel import GL_NODES, GL_WEIGHTS, pad_frame_into, pad_frame_one
+from sim.physics.pad_synthesis import MIN_PATCH_RADIUS_PITCHES, SensorNoise, patch_radius_unchecked
+from sim.physics.world import World
 
 __all__ = ["TrueContact", "SensorReadout", "PadSensors", "PAD_GEOMETRY"]
 

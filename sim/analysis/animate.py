@@ -1,6 +1,6 @@
 """Animation of a pick-and-place run: gripper, item and contact forces (like the thesis' videos).
 
-Each frame draws, from one recorded row of :class:`sim.scenario.RunResult.series`, the planar
+Each frame draws, from one recorded row of :class:`sim.run.scenario.RunResult.series`, the planar
 gripper (palm from the carriage position, phalanges from the finger joint angles through
 :class:`~sdh_control.model.HandModel` forward kinematics), the item's spheres, the total
 contact force of each finger on the item as an arrow, the pick and place boxes, and a text
@@ -8,7 +8,7 @@ with time, phase and gripping forces. The left view shows the whole scene with t
 item paths so far; the right view follows the palm (a 0.5 m window).
 
 The scene-drawing helpers (:func:`box_outlines`, :func:`gripper_outlines`) are shared with
-:mod:`sim.plots`. Everything is drawn on a :class:`matplotlib.figure.Figure` (Agg canvas):
+:mod:`sim.analysis.plots`. Everything is drawn on a :class:`matplotlib.figure.Figure` (Agg canvas):
 no pyplot, no global state.
 """
 
@@ -28,7 +28,7 @@ from matplotlib.patches import Circle, FancyArrowPatch, Polygon
 
 from sdh_control.model import HandModel
 from sdh_control.validation import require_positive
-from sim.world import BoxGeometry, WorldConfig
+from sim.physics.world import BoxGeometry, WorldConfig
 
 __all__ = [
     "animate_run",
@@ -59,7 +59,7 @@ _LINKS = (
     ("f2_proximal_link", PROXIMAL_LENGTH_M),
     ("f2_distal_link", DISTAL_LENGTH_M),
 )
-#: drawing colours shared with sim.plots: finger 1, finger 2; the boxes
+#: drawing colours shared with sim.analysis.plots: finger 1, finger 2; the boxes
 FINGER_COLOURS = ("tab:blue", "tab:red")
 BOX_COLOUR = (0.3, 0.5, 0.8)
 _VIEW_HALF_M = 0.25  # follow view: 0.5 m window
@@ -269,7 +269,7 @@ def animate_run(result, path: str | Path, *, fps: float = 25, speed: float = 1.0
 
     Parameters
     ----------
-    result : a :class:`sim.scenario.RunResult`.
+    result : a :class:`sim.run.scenario.RunResult`.
     path : output file, ``.gif`` or ``.mp4``.
     fps : frames per second of the animation [1/s].
     speed : sim seconds per animation second (2 = twice as fast).

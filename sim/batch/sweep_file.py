@@ -1,7 +1,7 @@
 """Sweep files: parsing, expansion and validation (``python -m sim.sweep`` runs them).
 
 A sweep file (TOML) names a base scenario and a grid; every grid point is one run of
-:func:`sim.scenario.run_scenario`, executed in worker processes (one pybullet DIRECT client
+:func:`sim.run.scenario.run_scenario`, executed in worker processes (one pybullet DIRECT client
 each: every run builds its own World) or on a Dask ``distributed`` cluster, and appended
 to a JSONL file as soon as it finishes. Rerunning a sweep onto the same file resumes it::
 
@@ -24,7 +24,7 @@ to a JSONL file as soon as it finishes. Rerunning a sweep onto the same file res
     mu_static = [1.0, 2.0]
     constant_force_n = [2.45, 4.91]
 
-Parameters: every :class:`~sim.scenario.ScenarioConfig` field but ``product``, ``controller``
+Parameters: every :class:`~sim.run.scenario.ScenarioConfig` field but ``product``, ``controller``
 and ``sequence`` (``dt_s``, ``mu_static``, ``presettle_s``, ...), every
 :class:`~sdh_control.sequencer.SequenceConfig` field (``load_phase``, ``excite``, ``hold_s``, ...), every
 :class:`~sdh_control.grasp_controller.ControllerConfig` field but ``rate_hz`` (set from
@@ -33,7 +33,7 @@ and ``product``, ``product_file``, ``thesis`` (the ``thesis`` preset), ``preset`
 Presets set defaults; parameters given
 explicitly win. Optional fields (``constant_force_n``, ``mu_static``, ...) take ``"none"``.
 
-Each run's configuration is resolved by :func:`sim.run_config.resolve` (the one place), so
+Each run's configuration is resolved by :func:`sim.config.run_config.resolve` (the one place), so
 a bad value stops the sweep before any simulation.
 """
 
@@ -46,10 +46,10 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from sim.cli import one_line
-from sim.config import ScenarioConfig
-from sim.loader import ConfigError, read_toml, suggest
-from sim.products import Product
-from sim.run_config import PARAMETERS, check_value, resolve, run_key
+from sim.config.scenario_config import ScenarioConfig
+from sim.config.loader import ConfigError, read_toml, suggest
+from sim.physics.products import Product
+from sim.config.run_config import PARAMETERS, check_value, resolve, run_key
 
 __all__ = ["SweepRun", "Sweep", "shipped_sweeps", "load_sweep", "sweep_from_mapping"]
 

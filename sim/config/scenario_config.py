@@ -9,9 +9,9 @@ from dataclasses import dataclass, field
 from sdh_control.config import ControllerConfig
 from sdh_control.sequencer import SequenceConfig
 from sdh_control.validation import require_positive
-from sim.friction import FrictionModel
-from sim.products import Product
-from sim.world import WorldConfig
+from sim.physics.friction import FrictionModel
+from sim.physics.products import Product
+from sim.physics.world import WorldConfig
 
 __all__ = ["ScenarioConfig"]
 
@@ -25,7 +25,7 @@ class ScenarioConfig:
     product: the (true) item.
     controller: the hand-side controller's parameters; it runs once per physics step, so its
         ``rate_hz`` must be ``1 / dt_s`` (checked here, never rewritten: build a run with
-        :func:`sim.run_config.resolve` or change its step with :meth:`with_step`).
+        :func:`sim.config.run_config.resolve` or change its step with :meth:`with_step`).
     sequence: the pick's phases (:class:`~sdh_control.sequencer.SequenceConfig`).
     dt_s: physics and control step [s] (default: the controller's default period).
     mu_static, mu_kinetic: gripper-item friction (default: the product's).

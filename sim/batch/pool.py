@@ -1,6 +1,6 @@
 """Batch execution: one function over many arguments in worker processes (or on a Dask
 cluster), each result handed back as soon as it is there. Used by the sweeps (with the JSONL
-store of :mod:`sim.results_store`), the experiments and the bench.
+store of :mod:`sim.batch.results_store`), the experiments and the bench.
 
 A worker that dies (a crash in C code, a kill) breaks its pool: the jobs it had started are
 run again alone, and one that kills its worker again is reported as failed; the other
@@ -110,7 +110,7 @@ def _pool_round(workers: int, method: str, fn, args: Sequence[Any], jobs: Sequen
     ctx = multiprocessing.get_context(method)
     if method == "forkserver":
         module = getattr(getattr(fn, "func", fn), "__module__", None)
-        ctx.set_forkserver_preload([m for m in ("sim.batch", module) if m])
+        ctx.set_forkserver_preload([m for m in ("sim.batch.pool", module) if m])
     started_q = ctx.SimpleQueue()  # unbuffered: a message survives its sender's crash
     started: set[int] = set()
 

@@ -1,4 +1,4 @@
-"""The building blocks of the product inventory (:mod:`sim.products`): the error type, the
+"""The building blocks of the product inventory (:mod:`sim.physics.products`): the error type, the
 field validators, friction pairs, spheres and the fields every product shares."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from sim.loader import ConfigError
+from sim.config.loader import ConfigError
 
 __all__ = ["ProductError", "UnknownProductError", "Friction", "Sphere", "SphereGroup", "ProductBase", "check_id",
            "as_float", "positive", "non_negative", "instance", "text"]

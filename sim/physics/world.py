@@ -15,7 +15,7 @@ Physics choices (SPEC section 7, docs/physics.md):
   the finger-item and item-floor pairs have exactly the item's k and d (pybullet combines two
   soft sides in series);
 - Coulomb friction: the pair coefficient is the product of both links' ``lateralFriction``;
-  static versus kinetic is switched by :class:`sim.friction.FrictionSwitch`.
+  static versus kinetic is switched by :class:`sim.physics.friction.FrictionSwitch`.
 """
 
 from __future__ import annotations

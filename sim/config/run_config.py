@@ -1,11 +1,11 @@
 """The configuration of a run, resolved in one place: defaults, presets, explicit values.
 
-Every command builds its :class:`~sim.config.ScenarioConfig` here (:func:`resolve`): the
+Every command builds its :class:`~sim.config.scenario_config.ScenarioConfig` here (:func:`resolve`): the
 pick (``python -m sim.pick``), every sweep run, the experiments and the bench. The layers,
 later ones winning:
 
 1. the defaults, one per parameter, in the configuration classes themselves
-   (:class:`~sim.config.ScenarioConfig`, :class:`~sdh_control.config.ControllerConfig`,
+   (:class:`~sim.config.scenario_config.ScenarioConfig`, :class:`~sdh_control.config.ControllerConfig`,
    :class:`~sdh_control.sequencer.SequenceConfig`);
 2. a run file written by :func:`save_config` (``--config``), if any;
 3. named presets, data in ``sim/data/presets/<name>.toml`` (``thesis``: the thesis' settings);
@@ -23,7 +23,7 @@ full, the product's data included, and reads back to an equal configuration (sam
     presettle_s = 0.3
     ground_truth_estimate = false
     record_every = 1
-    [product]            # id, kind and the product's fields (sim.products)
+    [product]            # id, kind and the product's fields (sim.physics.products)
     [controller]         # ControllerConfig without rate_hz; [controller.nominal] its object model
     [sequence]           # SequenceConfig
 """
@@ -42,10 +42,10 @@ import numpy as np
 
 from sdh_control.config import ControllerConfig
 from sdh_control.sequencer import SequenceConfig
-from sim.config import ScenarioConfig
-from sim.loader import ConfigError, build, coerce, field_hints, read_toml, suggest, to_table, write_toml
-from sim.products import Product, get_product, load_inventory, load_product_file, product_from_mapping, product_to_mapping
-from sim.world import WorldConfig
+from sim.config.scenario_config import ScenarioConfig
+from sim.config.loader import ConfigError, build, coerce, field_hints, read_toml, suggest, to_table, write_toml
+from sim.physics.products import Product, get_product, load_inventory, load_product_file, product_from_mapping, product_to_mapping
+from sim.physics.world import WorldConfig
 
 __all__ = [
     "PARAMETERS", "check_value", "presets", "load_preset", "resolve", "config_to_mapping",

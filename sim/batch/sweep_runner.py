@@ -1,13 +1,13 @@
-"""Running a sweep (:mod:`sim.sweep_file`): every run of :func:`sim.scenario.run_scenario` in
-worker processes (:func:`sim.batch.run_batch`; one pybullet DIRECT client each: every run
+"""Running a sweep (:mod:`sim.batch.sweep_file`): every run of :func:`sim.run.scenario.run_scenario` in
+worker processes (:func:`sim.batch.pool.run_batch`; one pybullet DIRECT client each: every run
 builds its own World) or on a Dask ``distributed`` cluster, appended to the JSONL store
-(:mod:`sim.results_store`) as soon as it finishes. Rerunning a sweep onto the same file
+(:mod:`sim.batch.results_store`) as soon as it finishes. Rerunning a sweep onto the same file
 resumes it.
 
 Each JSONL line: ``key`` (16 hex digits of the SHA-256 of the canonical JSON of the run's
 full resolved configuration, defaults and product data included, so a changed default or
 product never resumes onto stale results), ``sweep``, ``index``, ``params``, ``status``
-(``"ok"``, ``"diverged"``, ``"failed"``), ``reason``, ``metrics`` (:func:`sim.metrics.
+(``"ok"``, ``"diverged"``, ``"failed"``), ``reason``, ``metrics`` (:func:`sim.analysis.metrics.
 run_metrics`), ``grasped_s`` (time in the grasped phases [s]) and ``t_series`` /
 ``gqm_series`` (about ``samples`` evenly spaced samples of the GQM in the grasped phases).
 """
@@ -22,12 +22,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sim.batch import run_batch
-from sim.config import ScenarioConfig
-from sim.metrics import grasped_mask, json_ready, run_metrics
-from sim.results_store import JsonlAppender, check_writable, scan
-from sim.scenario import RunResult, run_scenario
-from sim.sweep_file import Sweep, SweepRun
+from sim.batch.pool import run_batch
+from sim.config.scenario_config import ScenarioConfig
+from sim.analysis.metrics import grasped_mask, json_ready, run_metrics
+from sim.batch.results_store import JsonlAppender, check_writable, scan
+from sim.run.scenario import RunResult, run_scenario
+from sim.batch.sweep_file import Sweep, SweepRun
 
 __all__ = ["SweepSummary", "SweepInterrupted", "run_sweep"]
 
@@ -120,7 +120,7 @@ def run_sweep(
 
     Parameters
     ----------
-    sweep: from :func:`sim.sweep_file.load_sweep`.
+    sweep: from :func:`sim.batch.sweep_file.load_sweep`.
     out: the JSONL file (created, or resumed: runs whose key is present are skipped).
     workers: worker processes (default ``os.cpu_count()``); 1 runs in this process.
     dask: a Dask scheduler address (``"tcp://host:8786"``) or a ``distributed.Client``:

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import pybullet as pb
 
-from sim.sensors import TrueContact
-from sim.world import World
+from sim.physics.sensors import TrueContact
+from sim.physics.world import World
 
 __all__ = ["FrictionModel", "FrictionSwitch"]
 
@@ -55,7 +55,7 @@ class FrictionSwitch:
     Parameters
     ----------
     world: the physics world; item_lateral: the item's ``lateralFriction`` (see
-    :mod:`sim.builders`); model: the coefficients and thresholds.
+    :mod:`sim.physics.builders`); model: the coefficients and thresholds.
     """
 
     def __init__(self, world: World, item_lateral: float, model: FrictionModel | None = None) -> None:
@@ -86,7 +86,7 @@ class FrictionSwitch:
 
         ``phalanx_states``: this step's pybullet link state (with velocities and forward
         kinematics) of each phalanx or of a frame fixed to it, by phalanx link name (e.g.
-        :attr:`sim.sensors.SensorReadout.phalanx_states`); the phalanx links are queried the
+        :attr:`sim.physics.sensors.SensorReadout.phalanx_states`); the phalanx links are queried the
         same way when omitted. The item's link
         states are read without forward kinematics: their centres of mass, like the contact
         points, are those of the start of the last step (the lever arm of ``w x r`` is off by

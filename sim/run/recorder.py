@@ -1,4 +1,4 @@
-"""The time series of a run: one row per recorded control tick (see :mod:`sim.metrics` for
+"""The time series of a run: one row per recorded control tick (see :mod:`sim.analysis.metrics` for
 what is derived from them)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 
 from sdh_control.grasp_controller import ControlOutput
 from sdh_control.measurement import Measurement
-from sim.sensors import TrueContact
+from sim.physics.sensors import TrueContact
 
 __all__ = ["Recorder", "finger_contact_summary"]
 

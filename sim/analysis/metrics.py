@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from sdh_control.grasp import ForceBounds, force_bounds
-from sim.scenario import PHASES, RunResult
+from sim.run.scenario import PHASES, RunResult
 
 __all__ = ["run_metrics", "item_bounds", "grasped_mask", "json_ready", "GRASPED_PHASES"]
 

@@ -1,4 +1,4 @@
-"""Build the inventory's products in a :class:`sim.world.World`.
+"""Build the inventory's products in a :class:`sim.physics.world.World`.
 
 A built item is an :class:`Item`: its planar bodies, the body and link the fingers hold,
 the friction bookkeeping, and (for nets) the spring-damper links that
@@ -8,7 +8,7 @@ the friction bookkeeping, and (for nets) the spring-damper links that
 Friction: pybullet's pair coefficient is the product of both links' ``lateralFriction``.
 Items carry ``item_lateral`` (1 for single items; ``sqrt(mu_item_item)`` for the oranges and
 net nodes, so that orange-orange is 0.30); the gripper side is then set to
-``mu / item_lateral`` by :class:`sim.friction.FrictionSwitch` so the gripper-item pair has the
+``mu / item_lateral`` by :class:`sim.physics.friction.FrictionSwitch` so the gripper-item pair has the
 product's mu. The orange-orange pair keeps its static 0.30: pybullet has no per-pair
 coefficient, and the thesis' kinetic 0.33 differs by 10 % (docs/physics.md).
 """
@@ -23,8 +23,8 @@ import numba
 import numpy as np
 import pybullet as pb
 
-from sim.products import BallProduct, NetProduct, PendulumProduct, Product
-from sim.world import PlanarBody, World
+from sim.physics.products import BallProduct, NetProduct, PendulumProduct, Product
+from sim.physics.world import PlanarBody, World
 
 __all__ = ["Item", "ItemState", "build_product", "rest_centre_height"]
 

@@ -29,11 +29,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Union
 
-from sim.loader import ConfigError, build, read_toml, to_table
-from sim.product_kinds import (
+from sim.config.loader import ConfigError, build, read_toml, to_table
+from sim.physics.product_kinds import (
     BallProduct, NetArrangement, NetGeometry, NetPackage, NetProduct, PendulumLink, PendulumProduct,
 )
-from sim.product_schema import Friction, ProductError, Sphere, SphereGroup, UnknownProductError, check_id
+from sim.physics.product_schema import Friction, ProductError, Sphere, SphereGroup, UnknownProductError, check_id
 
 __all__ = [
     "ProductError",

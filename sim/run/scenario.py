@@ -7,16 +7,16 @@ them; each phase's start time is in the result. This module adds what only a sim
 - the world: the item comes to rest in the pick box, and the palm is placed at the library's
   grasp pose around it (the approach is not simulated: the item's true centre stands in for
   a vision system's);
-- per control tick (one physics step): pybullet -> :class:`sim.sensors.PadSensors` ->
+- per control tick (one physics step): pybullet -> :class:`sim.physics.sensors.PadSensors` ->
   :class:`~sdh_control.measurement.Measurement` -> ``PickSequence.step`` (which calls the
   :class:`~sdh_control.grasp_controller.GraspController`, pure ``sdh_control``) -> finger
   torques and the palm set-point -> pybullet; the static/kinetic friction switch
-  (:mod:`sim.friction`) and the net's links (:meth:`sim.builders.Item.apply_internal_forces`);
-- monitoring (:mod:`sim.monitor`): a diverging simulation (NaN, penetration beyond half the
+  (:mod:`sim.physics.friction`) and the net's links (:meth:`sim.physics.builders.Item.apply_internal_forces`);
+- monitoring (:mod:`sim.run.monitor`): a diverging simulation (NaN, penetration beyond half the
   radius) is stopped and reported as diverged; besides the sequence's own loss detection (a
   finger without pad contact for ``loss_window_s``), the item below the fingertips (ground
   truth) counts as lost, reported at once with its time;
-- the time series (:mod:`sim.recorder`).
+- the time series (:mod:`sim.run.recorder`).
 
 With ``ScenarioConfig.ground_truth_estimate`` the simulator's true centre of the gripped sphere
 is fed back to the controller as an external position measurement
@@ -32,13 +32,13 @@ import numpy as np
 from sdh_control.grasp_controller import GraspController
 from sdh_control.model import HandModel
 from sdh_control.sequencer import PHASES, Phase, PickSequence, Status, grasp_pose
-from sim.builders import Item, build_product, rest_centre_height
-from sim.config import ScenarioConfig
-from sim.friction import FrictionSwitch
-from sim.monitor import LOST_BELOW_FINGERTIPS, GraspMonitor
-from sim.recorder import Recorder
-from sim.sensors import PadSensors
-from sim.world import World, WorldConfig
+from sim.physics.builders import Item, build_product, rest_centre_height
+from sim.config.scenario_config import ScenarioConfig
+from sim.physics.friction import FrictionSwitch
+from sim.run.monitor import LOST_BELOW_FINGERTIPS, GraspMonitor
+from sim.run.recorder import Recorder
+from sim.physics.sensors import PadSensors
+from sim.physics.world import World, WorldConfig
 
 __all__ = ["RunResult", "run_scenario", "PHASES"]
 
@@ -48,7 +48,7 @@ PHASE_SETTLE, PHASE_CLOSE, PHASE_HOLD = Phase.SETTLE, Phase.CLOSE, Phase.HOLD
 
 @dataclass(frozen=True)
 class RunResult:
-    """The outcome of one run: scalars and time series (see :mod:`sim.metrics`)."""
+    """The outcome of one run: scalars and time series (see :mod:`sim.analysis.metrics`)."""
 
     config: ScenarioConfig
     held: bool
