@@ -37,3 +37,37 @@ def test_public_api_resolves() -> None:
     assert len(sdh_control.__all__) == len(set(sdh_control.__all__))
     for name in sdh_control.__all__:
         assert getattr(sdh_control, name) is not None
+
+
+def _imports(path: pathlib.Path) -> set[str]:
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out.add(node.module)
+            out.update(f"{node.module}.{a.name}" for a in node.names)
+    return out
+
+
+def test_no_import_circles() -> None:
+    """No module of either package imports itself back through others (the packages' modules,
+    sub-folders included)."""
+    modules = {".".join(p.relative_to(ROOT).with_suffix("").parts): p
+               for pkg in ("sim", "sdh_control") for p in (ROOT / pkg).rglob("*.py")
+               if p.stem not in ("__init__", "__main__")}
+    assert len(modules) > 40 and "sim.physics.world" in modules
+    graph = {m: {i for i in _imports(p) if i in modules and i != m} for m, p in modules.items()}
+    state: dict[str, int] = {}
+
+    def visit(m: str, trail: list[str]) -> None:
+        state[m] = 1
+        for n in sorted(graph[m]):
+            assert state.get(n) != 1, "import circle: " + " -> ".join(trail + [m, n])
+            if n not in state:
+                visit(n, trail + [m])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [])

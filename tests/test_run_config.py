@@ -148,33 +148,3 @@ def test_pick_cli_save_and_rerun_a_config(tmp_path, capsys):
     bad.write_text("dt_s = 0.001\n[product]\nid = 'nominal_ball'\n")
     assert pick.main(["--config", str(bad), "--quiet"]) == 2
     assert "product 'nominal_ball': kind is missing" in capsys.readouterr().err
-
-
-def _imports(path: pathlib.Path) -> set[str]:
-    out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            out.add(node.module)
-            out.update(f"{node.module}.{a.name}" for a in node.names)
-    return out
-
-
-def test_no_import_circles():
-    modules = {f"{p.parent.name}.{p.stem}": p for pkg in ("sim", "sdh_control") for p in (ROOT / pkg).glob("*.py")
-               if p.stem not in ("__init__", "__main__")}
-    graph = {m: {i for i in _imports(p) if i in modules and i != m} for m, p in modules.items()}
-    state: dict[str, int] = {}
-
-    def visit(m: str, trail: list[str]) -> None:
-        state[m] = 1
-        for n in sorted(graph[m]):
-            assert state.get(n) != 1, "import circle: " + " -> ".join(trail + [m, n])
-            if n not in state:
-                visit(n, trail + [m])
-        state[m] = 2
-
-    for m in sorted(graph):
-        if m not in state:
-            visit(m, [])
