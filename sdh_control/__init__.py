@@ -32,7 +32,9 @@ from sdh_control.model import FINGER_JOINTS, PAD_FRAMES, HandModel, JointLimits,
 from sdh_control.planar_kernels import planar_grasp_matrix
 from sdh_control.sequencer import PHASES, GraspPose, Phase, PickSequence, SequenceConfig, SequenceTick, Status, grasp_pose
 from sdh_control.tactile import DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, SlipFilter, SlipFilterParams, read_pad
-from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, Shake, TrapezoidProfile
+from sdh_control.pick_path import PickAndPlacePath, Shake
+from sdh_control.profiles import TrapezoidProfile
+from sdh_control.trajectory import Hold, PalmTrajectory
 
 __version__ = "0.1.0"
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sdh_control.trajectory import PickAndPlacePath, Shake
+from sdh_control.pick_path import PickAndPlacePath, Shake
 from sdh_control.validation import require_nonnegative, require_positive
 
 __all__ = ["ESCParams", "ExtremumSeeking", "plan_excitation"]

@@ -44,7 +44,9 @@ from sdh_control.grasp_controller import ControlOutput, ControllerMode, GraspCon
 from sdh_control.measurement import Measurement
 from sdh_control.model import FingerGeometry
 from sdh_control.tactile import DISTAL_PAD
-from sdh_control.trajectory import Hold, PalmTrajectory, PickAndPlacePath, Shake, synchronised_segment
+from sdh_control.pick_path import PickAndPlacePath, Shake
+from sdh_control.profiles import synchronised_segment
+from sdh_control.trajectory import Hold, PalmTrajectory
 from sdh_control.validation import require_positive
 
 __all__ = ["SequenceConfig", "Phase", "PHASES", "Status", "SequenceTick", "PickSequence", "GraspPose", "grasp_pose"]

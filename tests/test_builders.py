@@ -16,7 +16,7 @@ import pybullet as pb
 import pytest
 from matplotlib.path import Path as MplPath
 
-from sdh_control.trajectory import Shake
+from sdh_control.pick_path import Shake
 import sim.physics.builders as B
 from sim.physics.builders import Item, build_product, rest_centre_height
 from sim.physics.products import BallProduct, NetProduct, PendulumProduct, get_product

@@ -3,7 +3,6 @@ read back to the same run, the control rate defined once; and no import circles.
 
 from __future__ import annotations
 
-import ast
 import dataclasses
 import pathlib
 import tomllib

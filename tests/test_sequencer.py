@@ -20,7 +20,8 @@ from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel
 from sdh_control.sequencer import PHASES, Phase, PickSequence, SequenceConfig, Status, grasp_pose
 from sdh_control.tactile import PadReading
-from sdh_control.trajectory import PickAndPlacePath, Shake, synchronised_segment
+from sdh_control.pick_path import PickAndPlacePath, Shake
+from sdh_control.profiles import synchronised_segment
 
 DT = 0.001
 PALM = (0.0, 0.3)

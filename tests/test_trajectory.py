@@ -7,18 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sdh_control.trajectory import (
-    THESIS_T_CRUISE_S,
-    Hold,
-    LinearSegment,
-    PalmTrajectory,
-    PickAndPlacePath,
-    Shake,
-    TrapezoidProfile,
-    largest_acceleration_direction,
-    synchronised_segment,
-    synchronised_segment_timed,
-)
+from sdh_control.pick_path import THESIS_T_CRUISE_S, PickAndPlacePath, Shake, largest_acceleration_direction
+from sdh_control.profiles import LinearSegment, TrapezoidProfile, synchronised_segment, synchronised_segment_timed
+from sdh_control.trajectory import Hold, PalmTrajectory
 
 LEG = math.hypot(0.48, 0.66)  # true leg length [m]
 
