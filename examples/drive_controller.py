@@ -43,7 +43,8 @@ class StandInHardware:
         from sim.physics.friction import FrictionModel, FrictionSwitch
         from sim.physics.products import get_product
         from sim.physics.sensors import PadSensors
-        from sim.physics.world import World, WorldConfig
+        from sim.physics.world import World
+        from sim.physics.world_config import WorldConfig
 
         ball = get_product("nominal_ball")
         self.world = World(WorldConfig(dt_s=DT), carriage_start=palm_xz, finger_start=fingers)

@@ -18,9 +18,11 @@ from matplotlib.path import Path as MplPath
 
 from sdh_control.pick_path import Shake
 import sim.physics.builders as B
+from sim.physics.net_links import NetLinks
 from sim.physics.builders import Item, build_product, rest_centre_height
 from sim.physics.products import BallProduct, NetProduct, PendulumProduct, get_product
-from sim.physics.world import World, WorldConfig
+from sim.physics.world import World
+from sim.physics.world_config import WorldConfig
 
 G = 9.81
 
@@ -137,7 +139,7 @@ def _two_node_item(world: World, k: float, c: float, m_kg: float, s0: float, ver
     ends = [(0.5, 0.0, 1.0), (0.5 + rest + s0, 0.0, 1.0)] if not vertical else [(0.5, 0.0, 1.0), (0.5, 0.0, 1.0 - rest - s0)]
     bodies = [world.add_planar_spheres(o, (0.01,), (m_kg,), 5000.0, 50.0, 1.0) for o in ends]
     inv = np.array([B._planar_inverse_masses(world, b) for b in bodies])
-    links = B._NetLinks(
+    links = NetLinks(
         bodies=tuple(bodies),
         origin_xz=np.array([[o[0], o[2]] for o in ends]), a=np.array([0]), b=np.array([1]),
         rest_m=np.array([rest]), k_n_per_m=k, d_n_s_per_m=c, dt_s=world.config.dt_s,

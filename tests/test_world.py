@@ -25,7 +25,8 @@ from sim.physics.builders import build_product
 from sim.physics.friction import FrictionSwitch
 from sim.physics.products import get_product
 from sim.physics.sensors import PadSensors
-from sim.physics.world import World, WorldConfig
+from sim.physics.world import World
+from sim.physics.world_config import WorldConfig
 
 G = 9.81
 A, B, C, E = 0.02858, 0.098, 0.0865, 0.01283  # SPEC section 3 [m]

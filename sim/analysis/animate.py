@@ -28,7 +28,7 @@ from matplotlib.patches import Circle, FancyArrowPatch, Polygon
 
 from sdh_control.model import HandModel
 from sdh_control.validation import require_positive
-from sim.physics.world import BoxGeometry, WorldConfig
+from sim.physics.world_config import BoxGeometry, WorldConfig
 
 __all__ = [
     "animate_run",

@@ -45,7 +45,7 @@ from sdh_control.sequencer import SequenceConfig
 from sim.config.scenario_config import ScenarioConfig
 from sim.config.loader import ConfigError, build, coerce, field_hints, read_toml, suggest, to_table, write_toml
 from sim.physics.products import Product, get_product, load_inventory, load_product_file, product_from_mapping, product_to_mapping
-from sim.physics.world import WorldConfig
+from sim.physics.world_config import WorldConfig
 
 __all__ = [
     "PARAMETERS", "check_value", "presets", "load_preset", "resolve", "config_to_mapping",

@@ -11,7 +11,7 @@ from sdh_control.sequencer import SequenceConfig
 from sdh_control.validation import require_positive
 from sim.physics.friction import FrictionModel
 from sim.physics.products import Product
-from sim.physics.world import WorldConfig
+from sim.physics.world_config import WorldConfig
 
 __all__ = ["ScenarioConfig"]
 

@@ -20,7 +20,6 @@ Physics choices (SPEC section 7, docs/physics.md):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -28,17 +27,11 @@ from typing import Sequence
 import numpy as np
 import pybullet as pb
 
-from sdh_control.validation import require_positive
 from sdh_control.model import CARRIAGE_JOINTS, FINGER_JOINTS, default_urdf_path
+from sim.physics.planar_body import PlanarBody, create_planar_spheres
+from sim.physics.world_config import BoxGeometry, WorldConfig
 
-__all__ = [
-    "WorldConfig",
-    "BoxGeometry",
-    "ContactPoint",
-    "PlanarBody",
-    "World",
-    "GRIPPER_FRICTION",
-]
+__all__ = ["ContactPoint", "World", "GRIPPER_FRICTION"]
 
 _CARRIAGE_KP = (0.2, 0.2)  # carriage position-control gains (pybullet's normalised units)
 _CARRIAGE_KD = (1.0, 1.0)
@@ -47,57 +40,6 @@ _CARRIAGE_KD = (1.0, 1.0)
 #: the pair coefficient; see :meth:`World.set_pair_friction`.
 GRIPPER_FRICTION = 1.0
 
-
-@dataclass(frozen=True)
-class BoxGeometry:
-    """A transport storage unit (TSU) in the plane: floor and two walls [m].
-
-    The thesis' TSU is 600 x 400 x 300 mm; its plane section is 600 x 300 mm. The floor's top
-    face is at ``z = floor_z``; walls are ``wall_thickness_m`` thick outside the 600 mm.
-    """
-
-    centre_x_m: float
-    floor_z_m: float = 0.0
-    length_m: float = 0.600
-    height_m: float = 0.300
-    depth_m: float = 0.400
-    wall_thickness_m: float = 0.010
-
-    def __post_init__(self) -> None:
-        for name in ("length_m", "height_m", "depth_m", "wall_thickness_m"):
-            require_positive(getattr(self, name), name)
-
-
-@dataclass(frozen=True)
-class WorldConfig:
-    """Parameters of the physics world.
-
-    Attributes
-    ----------
-    dt_s: physics time step [s] (default 0.5 ms); accepted range 0.1 ms to 5 ms.
-    gui: open pybullet's GUI instead of a DIRECT client.
-    solver_iterations: constraint solver iterations per step.
-    gravity_m_s2: gravity along z [m/s^2].
-    box_spacing_m: distance between the pick and place box centres [m] (0.96).
-    floor_friction: ``lateralFriction`` of the box floors and walls.
-    """
-
-    dt_s: float = 0.0005
-    gui: bool = False
-    solver_iterations: int = 50
-    gravity_m_s2: float = -9.81
-    box_spacing_m: float = 0.96
-    floor_friction: float = 0.5
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.dt_s, (int, float)) and math.isfinite(self.dt_s) and 1e-4 <= self.dt_s <= 5e-3):
-            raise ValueError(f"dt_s must be between 0.0001 and 0.005 s, got {self.dt_s!r}")
-        if not (isinstance(self.solver_iterations, int) and self.solver_iterations >= 1):
-            raise ValueError(f"solver_iterations must be a positive integer, got {self.solver_iterations!r}")
-        if not math.isfinite(self.gravity_m_s2):
-            raise ValueError(f"gravity_m_s2 must be finite, got {self.gravity_m_s2!r}")
-        require_positive(self.box_spacing_m, "box_spacing_m")
-        require_positive(self.floor_friction, "floor_friction")
 
 
 @dataclass(frozen=True)
@@ -156,46 +98,6 @@ class ContactPoint:
     def tangential_force(self) -> np.ndarray:
         """Friction force vector on A... as pybullet reports it (world axes) [N]."""
         return self.friction1_n * self.friction_dir1 + self.friction2_n * self.friction_dir2
-
-
-@dataclass(frozen=True)
-class PlanarBody:
-    """A body (or chain of bodies) constrained to the x-z plane.
-
-    Attributes
-    ----------
-    body_id: pybullet body id.
-    origin: world position of the fixed base, the zero of the planar joints [m] (3,).
-    shape_links: pybullet link indices that carry the collision shapes (the rigid parts).
-    radii_m: radius of each shape link's sphere [m].
-    masses_kg: mass of each shape link [kg].
-    planar_joints: the base chain's joint indices (x, z, rotation about y).
-    extra_joints: further free joints (e.g. the pendulum's hinge).
-    """
-
-    body_id: int
-    origin: np.ndarray
-    shape_links: tuple[int, ...]
-    radii_m: tuple[float, ...]
-    masses_kg: tuple[float, ...]
-    planar_joints: tuple[int, int, int] = (0, 1, 2)
-    extra_joints: tuple[int, ...] = ()
-    #: ``origin`` as floats and the (x, z) slider joints, for the per-step reads
-    origin_xyz: tuple[float, float, float] = field(init=False, repr=False, compare=False)
-    slider_joints: tuple[int, int] = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "origin_xyz", tuple(float(c) for c in self.origin))
-        object.__setattr__(self, "slider_joints", tuple(self.planar_joints[:2]))
-
-    @property
-    def main_link(self) -> int:
-        """The first shape link: the part a gripper holds."""
-        return self.shape_links[0]
-
-    @property
-    def total_mass_kg(self) -> float:
-        return float(sum(self.masses_kg))
 
 
 @dataclass
@@ -332,109 +234,10 @@ class World:
             pb.changeDynamics(body, j, lateralFriction=self.config.floor_friction, physicsClientId=cid)
         return body
 
-    def add_planar_spheres(
-        self,
-        origin: tuple[float, float, float] | np.ndarray,
-        radii_m: tuple[float, ...],
-        masses_kg: tuple[float, ...],
-        stiffness_n_per_m: float | tuple[float, ...],
-        damping_n_s_per_m: float | tuple[float, ...],
-        lateral_friction: float,
-        hinges: tuple[tuple[int, float], ...] = (),
-        rgba: tuple[float, float, float, float] = (0.9, 0.55, 0.2, 1.0),
-    ) -> PlanarBody:
-        """Add a planar item: sphere 0 on the planar chain (x, z, rotation about y), and each
-        further sphere ``i`` hanging from a free hinge (about y) at the centre of sphere
-        ``hinges[i-1][0]``, ``hinges[i-1][1]`` [m] below it at rest (pendulums, trees of them).
-        Soft contact on every sphere; the spheres of one body do not collide with each other.
-
-        Parameters
-        ----------
-        origin: world position of sphere 0's centre at rest [m].
-        radii_m, masses_kg: per sphere [m], [kg].
-        stiffness_n_per_m, damping_n_s_per_m: contact k [N/m] and d [N s/m], one or per sphere.
-        lateral_friction: the spheres' ``lateralFriction`` (pair coefficient = product).
-        hinges: (parent sphere index, centre distance [m]) for spheres 1, 2, ...
-        """
-        n = len(radii_m)
-        if n < 1 or len(masses_kg) != n or len(hinges) != n - 1:
-            raise ValueError("radii_m, masses_kg and hinges do not describe one body")
-        ks = np.broadcast_to(np.asarray(stiffness_n_per_m, dtype=float), (n,))
-        ds = np.broadcast_to(np.asarray(damping_n_s_per_m, dtype=float), (n,))
-        for i in range(n):
-            require_positive(float(radii_m[i]), "radius_m")
-            require_positive(float(masses_kg[i]), "mass_kg")
-            require_positive(float(ks[i]), "stiffness_n_per_m")
-            require_positive(float(ds[i]), "damping_n_s_per_m")
-        for i, (parent, length) in enumerate(hinges, start=1):
-            if not (0 <= parent < i):
-                raise ValueError(f"hinge of sphere {i}: parent must be an earlier sphere, got {parent}")
-            require_positive(float(length), "hinge length_m")
-        cid = self.cid
-        tiny = 1e-4
-        col = [-1, -1]
-        vis = [-1, -1]
-        masses = [tiny, tiny]
-        link_pos = [(0, 0, 0), (0, 0, 0)]
-        parents = [0, 1]
-        types = [pb.JOINT_PRISMATIC, pb.JOINT_PRISMATIC]
-        axes = [(1, 0, 0), (0, 0, 1)]
-        inertial = [(0, 0, 0), (0, 0, 0)]
-        drop = [0.0] + [float(length) for _, length in hinges]  # hinge -> centre, per sphere
-        for i, (r, m) in enumerate(zip(radii_m, masses_kg)):
-            # link frame at the hinge (the parent's centre); centre of mass and sphere
-            # ``drop[i]`` below it (pybullet: joint frames relative to the parent link frame)
-            centre = (0.0, 0.0, -drop[i])
-            col.append(pb.createCollisionShape(pb.GEOM_SPHERE, radius=float(r), collisionFramePosition=centre, physicsClientId=cid))
-            vis.append(pb.createVisualShape(pb.GEOM_SPHERE, radius=float(r), visualFramePosition=centre, rgbaColor=rgba, physicsClientId=cid))
-            masses.append(float(m))
-            inertial.append(centre)
-            if i == 0:
-                link_pos.append((0, 0, 0))
-                parents.append(2)  # the z slider (pybullet parent indices are link index + 1)
-            else:
-                parent = hinges[i - 1][0]
-                link_pos.append((0.0, 0.0, -drop[parent]))
-                parents.append(parent + 3)
-            types.append(pb.JOINT_REVOLUTE)
-            axes.append((0, 1, 0))
-        k = len(masses)
-        body = pb.createMultiBody(
-            baseMass=0,
-            baseCollisionShapeIndex=-1,
-            basePosition=tuple(float(c) for c in origin),
-            linkMasses=masses,
-            linkCollisionShapeIndices=col,
-            linkVisualShapeIndices=vis,
-            linkPositions=link_pos,
-            linkOrientations=[(0, 0, 0, 1)] * k,
-            linkInertialFramePositions=inertial,
-            linkInertialFrameOrientations=[(0, 0, 0, 1)] * k,
-            linkParentIndices=parents,
-            linkJointTypes=types,
-            linkJointAxis=axes,
-            physicsClientId=cid,
-        )
-        joints = list(range(k))
-        pb.setJointMotorControlArray(body, joints, pb.VELOCITY_CONTROL, forces=[0.0] * k, physicsClientId=cid)
-        for j in range(-1, k):
-            pb.changeDynamics(
-                body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
-                lateralFriction=lateral_friction, physicsClientId=cid,
-            )
-        for i in range(n):
-            pb.changeDynamics(
-                body, i + 2, contactStiffness=float(ks[i]), contactDamping=float(ds[i]),
-                physicsClientId=cid,
-            )
-        item = PlanarBody(
-            body_id=body,
-            origin=np.asarray(origin, dtype=float),
-            shape_links=tuple(range(2, k)),
-            radii_m=tuple(float(r) for r in radii_m),
-            masses_kg=tuple(float(m) for m in masses_kg),
-            extra_joints=tuple(range(3, k)),
-        )
+    def add_planar_spheres(self, *args, **kwargs) -> PlanarBody:
+        """Add a planar item to this world; the arguments of
+        :func:`sim.physics.planar_body.create_planar_spheres` after its client id."""
+        item = create_planar_spheres(self.cid, *args, **kwargs)
         self.bodies.append(item)
         return item
 

@@ -38,7 +38,8 @@ from sim.physics.friction import FrictionSwitch
 from sim.run.monitor import LOST_BELOW_FINGERTIPS, GraspMonitor
 from sim.run.recorder import Recorder
 from sim.physics.sensors import PadSensors
-from sim.physics.world import World, WorldConfig
+from sim.physics.world import World
+from sim.physics.world_config import WorldConfig
 
 __all__ = ["RunResult", "run_scenario", "PHASES"]
 
