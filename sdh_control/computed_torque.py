@@ -34,12 +34,7 @@ import numpy as np
 
 from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
 from sdh_control.model import HandModel, PadPoint
-from sdh_control.planar_kernels import (
-    computed_torque_terms,
-    grip_internal,
-    max_grip,
-    pose_control_accelerations,
-)
+from sdh_control.control_kernels import computed_torque_terms, grip_internal, max_grip, pose_control_accelerations
 from sdh_control.validation import require_positive
 
 __all__ = [
@@ -165,7 +160,7 @@ def object_dynamics(
 def grip_internal_force(kin: GraspKinematics, fn_n: float) -> np.ndarray:
     """The internal force ``f_int`` of eq. 4-22 (planar contact forces (n1, t1, n2, t2) [N] of
     a pure squeeze of total normal force ``fn_n``) at the contacts of ``kin``: a call of
-    :func:`~sdh_control.planar_kernels.grip_internal`, which the law itself runs and which
+    :func:`~sdh_control.control_kernels.grip_internal`, which the law itself runs and which
     documents the squeeze direction. Raises ValueError when the contacts coincide or face
     away from each other."""
     return grip_internal(kin.points, kin.rotations, float(fn_n))

@@ -35,7 +35,8 @@ from sdh_control.grasp import (
     isotropy_3,
     time_above,
 )
-from sdh_control.planar_kernels import grasp_pinv, grip_internal, hand_object_jacobian, planar_grasp_matrix
+from sdh_control.control_kernels import grip_internal
+from sdh_control.planar_kernels import grasp_pinv, hand_object_jacobian, planar_grasp_matrix
 
 # ----------------------------------------------------------------------------- reference setup
 

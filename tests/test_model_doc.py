@@ -47,7 +47,7 @@ def _test_names(path: pathlib.Path) -> set[str]:
 def test_the_table_covers_the_grasp_model() -> None:
     live = {cells[2] for cells in ROWS}
     for name in ("planar_kernels:contact_kinematics", "planar_kernels:planar_grasp_matrix", "planar_kernels:hand_object_jacobian",
-                 "planar_kernels:grip_internal", "planar_kernels:point_drifts", "grasp:isotropy_3", "grasp:grasp_quality"):
+                 "control_kernels:grip_internal", "planar_kernels:point_drifts", "grasp:isotropy_3", "grasp:grasp_quality"):
         assert f"`{name}`" in live
     assert len(ROWS) >= 25
 

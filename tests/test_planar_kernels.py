@@ -10,16 +10,8 @@ import pytest
 
 from oracles import parent_frame_jacobian, parent_frame_motion, planar_grasp_matrix_3d, point_drift, point_jacobian
 from sdh_control.model import HandModel, PadPoint
-from sdh_control.planar_kernels import (
-    contact_kinematics,
-    grasp_pinv,
-    hand_object_jacobian,
-    planar_grasp_matrix,
-    point_drifts,
-    solve_block_diagonal,
-    sphere_centre,
-    wrap_angle,
-)
+from sdh_control.control_kernels import solve_block_diagonal, wrap_angle
+from sdh_control.planar_kernels import contact_kinematics, grasp_pinv, hand_object_jacobian, planar_grasp_matrix, point_drifts, sphere_centre
 
 
 @pytest.fixture(scope="module")
@@ -173,7 +165,7 @@ def test_grasp_pinv_raises_linalg_error_for_coincident_contacts() -> None:
 
 
 def test_max_grip_checks_lengths_and_matches_the_linear_bound() -> None:
-    from sdh_control.planar_kernels import max_grip
+    from sdh_control.control_kernels import max_grip
 
     tau_grip = np.array([0.1, -0.05, 0.2, 0.0])
     tau = tau_grip + np.array([0.3, 0.1, -0.2, 0.5])
