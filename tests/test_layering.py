@@ -71,3 +71,11 @@ def test_no_import_circles() -> None:
     for m in sorted(graph):
         if m not in state:
             visit(m, [])
+
+
+def test_modules_stay_small() -> None:
+    """One concept per module: no module of either package over 420 lines."""
+    sizes = {str(p.relative_to(ROOT)): len(p.read_text().splitlines())
+             for pkg in ("sim", "sdh_control") for p in (ROOT / pkg).rglob("*.py")}
+    assert len(sizes) > 40
+    assert {k: n for k, n in sizes.items() if n > 420} == {}
