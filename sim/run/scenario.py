@@ -66,38 +66,6 @@ class RunResult:
     stage_times_s: dict[str, float] = field(default_factory=dict)
 
 
-class _Recorder:
-    """Preallocated time series, filled one row per recorded step."""
-
-    FIELDS = (
-        "t", "phase", "fn_ref", "fn_meas", "fn_true", "gqm", "slip_raw_1", "slip_raw_2",
-        "slip_f_1", "slip_f_2", "palm_x", "palm_z", "item_x", "item_z", "est_x", "est_z",
-        "pen_max", "tau_1", "tau_2", "tau_3", "tau_4", "kinetic",
-        "q_1", "q_2", "q_3", "q_4", "mass_est",
-        "c1_x", "c1_z", "c1_fx", "c1_fz", "c2_x", "c2_z", "c2_fx", "c2_fz",
-    )
-
-    def __init__(self, n: int, n_spheres: int) -> None:
-        self.buf = np.full((n, len(self.FIELDS)), np.nan)
-        self.spheres = np.full((n, n_spheres, 2), np.nan)
-        self.n = 0
-
-    def add(self, spheres: np.ndarray, row: tuple[float, ...]) -> None:
-        """One row, the values in ``FIELDS`` order, and the sphere centres (n, 3) [m]."""
-        i = self.n
-        if i >= len(self.buf):
-            self.buf = np.concatenate([self.buf, np.full_like(self.buf, np.nan)])
-            self.spheres = np.concatenate([self.spheres, np.full_like(self.spheres, np.nan)])
-        self.buf[i] = row
-        self.spheres[i] = spheres[:, ::2]  # (x, z) of each sphere
-        self.n += 1
-
-    def result(self) -> dict[str, np.ndarray]:
-        out = {k: self.buf[: self.n, j].copy() for j, k in enumerate(self.FIELDS)}
-        out["spheres_xz"] = self.spheres[: self.n].copy()
-        return out
-
-
 def run_scenario(
     config: ScenarioConfig, *, world_config: WorldConfig | None = None, progress=None, time_stages: bool = False,
 ) -> RunResult:
