@@ -15,7 +15,7 @@ equals the combined-dynamics form of eq. 3-74 to 3-79 (palm at rest), which is a
 (``combined_dynamics`` in ``tests/oracles.py``), and it feeds forward the trajectory's inertial
 loads when the palm accelerates. The gripping force enters only through ``f_int``, which lies
 in the null space of ``G``: it squeezes without pushing the object. The arithmetic is that of
-:mod:`sdh_control.planar_kernels`.
+:mod:`sdh_control.control_kernels`.
 
 Everything :meth:`ComputedTorque.compute` needs comes in as arguments: the joints ``q, v``
 (RNEA takes them explicitly) and the grasp kinematics, which carry the contact drifts; it
@@ -192,16 +192,13 @@ class ComputedTorque:
         self.model = model
         self.compensate_finger_squeeze = bool(compensate_finger_squeeze)
         self.obj = ObjectModel() if obj is None else obj
-        self.set_gains(CTGains() if gains is None else gains)
-        self._effort = model.limits.effort_nm.copy()
-
-    def set_gains(self, gains: CTGains) -> None:
-        """Use ``gains`` from the next :meth:`compute` on (gain scheduling, retuning)."""
+        gains = CTGains() if gains is None else gains
         if not isinstance(gains, CTGains):
             raise ValueError(f"gains must be a CTGains, got {type(gains).__name__}")
         self.gains = gains
         self._kp = gains.kp_vec
         self._kd = gains.kd_vec
+        self._effort = model.limits.effort_nm.copy()
 
     def compute(
         self,
@@ -217,7 +214,6 @@ class ComputedTorque:
         carriage_acc: np.ndarray | None = None,
         kinematics: GraspKinematics | None = None,
         object_mass_kg: float | None = None,
-        gains: CTGains | None = None,
     ) -> CTResult:
         """Finger torques for the measured joints and the estimated object state.
 
@@ -235,8 +231,6 @@ class ComputedTorque:
         object_mass_kg: an online estimate of the object's mass [kg] that replaces the
             nominal model's (see :class:`sdh_control.estimation.MassAdaptation`); the
             inertia scales with it.
-        gains: gains for this call only (e.g. a stiffer set while lifting); default the
-            controller's own.
         """
         if not (math.isfinite(fn_ref_n) and fn_ref_n >= 0):
             raise ValueError(f"fn_ref_n must be finite and non-negative, got {fn_ref_n!r}")
@@ -251,7 +245,7 @@ class ComputedTorque:
             kin = grasp_kinematics(model, contacts, np.array([x[0], 0.0, x[1]]))
         else:
             kin = kinematics
-        kp, kd = (self._kp, self._kd) if gains is None else (gains.kp_vec, gains.kd_vec)
+        kp, kd = self._kp, self._kd
         e = np.empty
         err, acc_cmd, qdd_f = e(3), e(3), e(4)
         pose_control_accelerations(

@@ -17,19 +17,19 @@ import math
 import numba
 import numpy as np
 
-from sdh_control.planar_kernels import _JIT, mat_vec
+from sdh_control.planar_kernels import JIT_OPTIONS, mat_vec
 
 __all__ = ["wrap_angle", "solve_block_diagonal", "finger_accelerations", "pose_control_accelerations", "grip_internal",
            "computed_torque_terms", "max_grip"]
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def wrap_angle(a):
     """Angle ``a`` [rad] wrapped to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def solve_block_diagonal(A, b, transpose):
     """Solve ``A x = b`` (or ``A^T x = b``) for a 4 x 4 matrix made of two 2 x 2 diagonal
     blocks (the planar two-finger hand Jacobian), by Cramer's rule per block, as
@@ -59,7 +59,7 @@ def solve_block_diagonal(A, b, transpose):
     return x
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def finger_accelerations(points, rotations, object_position, drift, acc_cmd, omega, J, Jc, carriage_acc):
     """Finger joint accelerations (4,) that make each contact point accelerate with the
     object's material point there (time derivative of the grasping constraint
@@ -83,7 +83,7 @@ def finger_accelerations(points, rotations, object_position, drift, acc_cmd, ome
     return solve_block_diagonal(J, rhs, False)
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def pose_control_accelerations(
     x, x_dot, x_d, x_dot_d, x_ddot_d, kp, kd, points, rotations, object_position, drift, omega, J, Jc,
     carriage_acc, err_out, acc_out, qdd_out,
@@ -102,7 +102,7 @@ def pose_control_accelerations(
     acc_out[:] = acc
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def grip_internal(points, rotations, fn_n):
     """Internal (gripping) force ``f_int`` of eq. 4-22: planar contact forces (n1, t1, n2, t2)
     [N] of a pure squeeze of total normal force ``fn_n`` (``f_int,n1 + f_int,n2 = fn_n``).
@@ -133,7 +133,7 @@ def grip_internal(points, rotations, fn_n):
     return f
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def computed_torque_terms(
     J, G, G_pinv, points, rotations, tau_g, w_o, fn_n, effort, compensate,
     tau_sat, tau_out, tau_grip_out, wrench_out, f_object_out,
@@ -166,7 +166,7 @@ def computed_torque_terms(
     f_object_out[:] = f_object
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def max_grip(tau_grip, tau, fn_n, effort):
     """Largest total grip force [N] the torque limits ``effort`` allow when the grip torques
     ``tau_grip`` (computed for ``fn_n``) scale linearly with it and the rest of ``tau`` stays."""

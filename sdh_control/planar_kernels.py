@@ -35,6 +35,7 @@ import numpy as np
 from sdh_control.grasp import isotropy_3
 
 __all__ = [
+    "JIT_OPTIONS",
     "mat_vec",
     "contact_kinematics",
     "planar_grasp_matrix",
@@ -47,10 +48,11 @@ __all__ = [
 
 #: compiled once, cached on disk; numpy's error model: a division by zero gives inf or NaN (which
 #: the callers' finiteness checks catch), not ZeroDivisionError
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
+#: numba options of every compiled kernel: cached on disk, no GIL, numpy-like float errors
+JIT_OPTIONS = dict(cache=True, nogil=True, error_model="numpy")
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def mat_vec(A, x):
     """``A x`` in loops (numba's ``@`` would need scipy's BLAS); ``mat_vec(A.T, x)`` is ``A^T x``."""
     out = np.zeros(A.shape[0])
@@ -62,7 +64,7 @@ def mat_vec(A, x):
     return out
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def contact_kinematics(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carriage):
     """Contact points (eq. 3-28), contact frames and the planar hand Jacobian ``J_h``
     (eq. 3-7 to 3-9, 3-33: ``v_contact = J_h theta_dot``, ``T = J_h^T f``) of two pad points.
@@ -126,7 +128,7 @@ def contact_kinematics(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, ca
     return points, rotations, J, Jc
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def planar_grasp_matrix(positions, rotations):
     """Grasp matrix ``G = [G_1 ... G_k]``, ``G_i = [R_i; hat(p_i) R_i] B_i`` (eq. 3-43,
     3-46 to 3-50), planar: rows (x, z, rot about -y), columns (normal, tangent) per contact
@@ -148,7 +150,7 @@ def planar_grasp_matrix(positions, rotations):
     return g
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def grasp_pinv(G):
     """Moore-Penrose inverse ``G^+ = G^T (G G^T)^-1`` of a full-row-rank 3 x n matrix (n x 3)
     (the ``G^+`` of eq. 3-14, 3-81 and 4-22), the 3 x 3 inverse by its adjugate. Raises ``numpy.linalg.LinAlgError`` (a ValueError) when
@@ -187,7 +189,7 @@ def grasp_pinv(G):
     return out
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def hand_object_jacobian(G_pinv, J):
     """Hand-object Jacobian ``H = (G^+)^T J_h`` (eq. 3-14), (3 x 4) from ``G^+`` (4 x 3,
     :func:`grasp_pinv`) and ``J_h`` (4 x 4): ``H[r, c] = sum_k G^+[k, r] J_h[k, c]``."""
@@ -201,12 +203,12 @@ def hand_object_jacobian(G_pinv, J):
     return H
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def _cross(a, b):
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def point_drifts(motion, points):
     """Drift term ``Jdot_h theta_dot`` of the hand Jacobian (the part of the contact
     acceleration at zero joint acceleration that the derivative of eq. 3-60 needs): the
@@ -224,7 +226,7 @@ def point_drifts(motion, points):
     return out
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def sphere_centre(points, normals):
     """Centre [m] (3,) and radius [m] of the sphere touched at two points (2, 3) with inward
     normals (2, 3).
@@ -244,7 +246,7 @@ def sphere_centre(points, normals):
     return 0.5 * (points[0] + points[1]), math.nan
 
 
-@numba.njit(**_JIT)
+@numba.njit(**JIT_OPTIONS)
 def estimate_terms(
     pad_rot, pad_pos, local, parent_jac, parent_pos, motion, cols, carriage, v,
     points_out, rotations_out, J_out, Jc_out, drift_out, centre_out, G_out, Gp_out, pose_out, twist_out,

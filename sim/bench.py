@@ -28,6 +28,7 @@ Measured, in one process on one core unless stated, with several repetitions and
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -38,7 +39,7 @@ import time
 from typing import Any, Sequence
 
 from sim.batch.pool import run_batch
-from sim.cli import one_line
+from sim.loader import one_line
 
 __all__ = ["main", "run", "measure_loop", "measure_io_floor", "measure_rtf", "measure_sweep"]
 
@@ -73,7 +74,6 @@ def measure_io_floor(repeats: int = 3, steps: int = 2000) -> dict[str, float]:
     nominal ball (the fingers held closed on it by pybullet's own position motors), of the
     Pinocchio calls a computed-torque tick makes in that state, and of the bare step in the
     same state (medians of ``repeats`` blocks of ``steps``)."""
-    import math
 
     import numpy as np
     import pybullet as pb
@@ -86,12 +86,12 @@ def measure_io_floor(repeats: int = 3, steps: int = 2000) -> dict[str, float]:
     from sim.physics.world import World
 
     ball = get_product("nominal_ball")
-    geom = HandModel().geometry()
-    pose = grasp_pose(geom, ball.grip_radius_m)
-    theta, d_contact = pose.proximal_rad + 0.02, pose.contact_m  # a little past touching: the pads press in
+    touching = grasp_pose(HandModel().geometry(), ball.grip_radius_m)
+    pose = dataclasses.replace(touching, proximal_rad=touching.proximal_rad + 0.02)  # the pads press in
+    theta = pose.proximal_rad
     z = rest_centre_height(ball)
-    palm = (0.0, z + d_contact + geom.b + geom.c * math.cos(theta))
-    world = World(carriage_start=palm, finger_start=(theta, -theta, theta, -theta))
+    palm = pose.palm_xz((0.0, z))
+    world = World(carriage_start=palm, finger_start=pose.finger_angles())
     try:
         item = build_product(world, ball, (0.0, z))
         cid, gid = world.cid, world.gripper.body_id

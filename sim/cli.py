@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["InputError", "OneLineParser", "one_line"]
+__all__ = ["InputError", "OneLineParser"]
 
 
 class InputError(ValueError):
@@ -17,9 +17,3 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:
         raise InputError(message)
-
-
-def one_line(exc: BaseException) -> str:
-    """The first line of an exception's message (its type's name when it has none)."""
-    text = str(exc)
-    return text.splitlines()[0] if text else type(exc).__name__

@@ -2,7 +2,7 @@
 
 Each experiment writes its figures (PNG), a ``table.md`` and a ``summary.json`` into
 ``out/experiments/<id>/`` (``--out`` to change). Sweeps (E1, E2) go through
-:mod:`sim.sweep`, so they run in parallel (``--workers``) and resume when rerun.
+:mod:`sim.batch.sweep_runner`, so they run in parallel (``--workers``) and resume when rerun.
 
 =====  =====================================================================================
 E1     nominal ball, mu_stat 2.0, constant 4.91 N, Kp x Kd (195 runs): mean GQM, t%(GQM%>95%),

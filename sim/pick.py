@@ -13,7 +13,8 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from sim.cli import InputError, OneLineParser, one_line
+from sim.cli import InputError, OneLineParser
+from sim.loader import one_line
 from sim.config.scenario_config import ScenarioConfig
 from sim.analysis.metrics import item_bounds, run_metrics
 from sim.physics.products import load_inventory, load_product_file

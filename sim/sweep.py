@@ -1,8 +1,7 @@
 """``python -m sim.sweep``: run a sweep file (:mod:`sim.batch.sweep_file`) into its JSONL results file.
 
 The sweep API lives in :mod:`sim.batch.sweep_file` (files), :mod:`sim.batch.sweep_runner` (running),
-:mod:`sim.batch.results_store` (the JSONL store) and :mod:`sim.batch.sweep_table` (GQM measures); its
-names are re-exported here for convenience (``from sim.sweep import load_sweep, run_sweep``).
+:mod:`sim.batch.results_store` (the JSONL store) and :mod:`sim.batch.sweep_table` (GQM measures).
 
 Exit status: 0 when every run was done (failed or diverged runs are recorded results),
 2 for bad input (one line on stderr naming the problem), 130 when interrupted (Ctrl-C or
@@ -17,19 +16,14 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence, TextIO
 
-from sim.cli import InputError, OneLineParser, one_line
-from sim.batch.results_store import load_results, sweep_results
-from sim.config.run_config import PARAMETERS, resolve as build_config, run_key
-from sim.batch.sweep_file import Sweep, SweepRun, load_sweep, shipped_sweeps, sweep_from_mapping
-from sim.batch.sweep_runner import SweepInterrupted, SweepSummary, run_sweep
+from sim.cli import InputError, OneLineParser
+from sim.loader import one_line
+from sim.batch.results_store import sweep_results
+from sim.batch.sweep_file import load_sweep, shipped_sweeps
+from sim.batch.sweep_runner import SweepInterrupted, run_sweep
 from sim.batch.sweep_table import gqm_table
 
-__all__ = [
-    "main", "run", "build_parser", "ProgressBar",
-    # the sweep API, re-exported
-    "SweepRun", "Sweep", "SweepSummary", "SweepInterrupted", "PARAMETERS", "load_sweep", "sweep_from_mapping",
-    "shipped_sweeps", "build_config", "run_key", "run_sweep", "load_results", "sweep_results", "gqm_table",
-]
+__all__ = ["main", "run", "build_parser", "ProgressBar"]
 
 
 def build_parser() -> argparse.ArgumentParser:

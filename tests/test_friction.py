@@ -70,8 +70,8 @@ def _ramp_until_slip(item_lateral: float, friction: FrictionModel) -> dict:
     i_kin = i_release = i_stick = None
     try:
         for i in range(4000):
-            contacts = sensors.true_contacts()
-            switch.update(contacts)
+            _meas, contacts, phalanx_states = sensors.measure()
+            switch.update(contacts, phalanx_states)
             kinetic = any(switch.kinetic.values())
             on_pads = [c for c in contacts if c.pad is not None]
             ratio = max((float(np.linalg.norm(c.friction_n)) / c.normal_force_n for c in on_pads), default=0.0)

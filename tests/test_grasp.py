@@ -1,4 +1,4 @@
-"""The grasp model's live functions (sdh_control.planar_kernels: G, G^+, H, f_int; and
+"""The grasp model's live functions (sdh_control.planar_kernels: G, G^+, H; sdh_control.control_kernels: f_int; and
 sdh_control.grasp: quality, friction cone, force bounds) against thesis Appendix D / section
 4-2-2, the SPEC reference values, the general 3-D forms of tests/oracles.py, and invariants."""
 

@@ -79,3 +79,32 @@ def test_modules_stay_small() -> None:
              for pkg in ("sim", "sdh_control") for p in (ROOT / pkg).rglob("*.py")}
     assert len(sizes) > 40
     assert {k: n for k, n in sizes.items() if n > 420} == {}
+
+
+def test_no_circles_between_sub_packages() -> None:
+    """The sub-packages (sim.physics, sim.run, sim.config, ...) form layers too: no package
+    imports one that imports it back (top-level modules such as sim.loader count alone)."""
+    def node(module: str) -> str:
+        parts = module.split(".")
+        return ".".join(parts[:2]) if len(parts) > 2 else module
+
+    modules = {".".join(p.relative_to(ROOT).with_suffix("").parts): p
+               for pkg in ("sim", "sdh_control") for p in (ROOT / pkg).rglob("*.py")
+               if p.stem not in ("__init__", "__main__")}
+    graph: dict[str, set[str]] = {}
+    for m, p in modules.items():
+        graph.setdefault(node(m), set()).update(node(i) for i in _imports(p) if i in modules and node(i) != node(m))
+    assert {"sim.physics", "sim.config", "sim.run", "sim.batch", "sim.analysis"} <= set(graph)
+    state: dict[str, int] = {}
+
+    def visit(n: str, trail: list[str]) -> None:
+        state[n] = 1
+        for k in sorted(graph.get(n, ())):
+            assert state.get(k) != 1, "package circle: " + " -> ".join(trail + [n, k])
+            if k not in state:
+                visit(k, trail + [n])
+        state[n] = 2
+
+    for n in sorted(graph):
+        if n not in state:
+            visit(n, [])

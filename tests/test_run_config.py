@@ -1,5 +1,5 @@
 """sim.config.run_config: one resolution of a run's configuration, presets as data, run files that
-read back to the same run, the control rate defined once; and no import circles."""
+read back to the same run, the control rate defined once."""
 
 from __future__ import annotations
 

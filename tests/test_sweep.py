@@ -19,10 +19,11 @@ import pytest
 
 import sim.batch.sweep_runner as sweep_mod  # the runner: the tests replace its _execute / run_scenario
 from sdh_control.grasp import gqm_percent, time_above
-from sim.sweep import (
-    SweepInterrupted, build_config, gqm_table, load_results, load_sweep, run_key, run_sweep,
-    shipped_sweeps, sweep_from_mapping,
-)
+from sim.batch.results_store import load_results
+from sim.batch.sweep_file import load_sweep, shipped_sweeps, sweep_from_mapping
+from sim.batch.sweep_runner import SweepInterrupted, run_sweep
+from sim.batch.sweep_table import gqm_table
+from sim.config.run_config import resolve, run_key
 from sim.sweep import main as cli_main
 from user_items import ball_toml
 
@@ -133,9 +134,9 @@ def test_product_file_relative_to_the_sweep_file(tmp_path):
 
 
 def test_run_key_is_canonical():
-    a = build_config({"kp": 100, "thesis": True})
-    b = build_config({"kp": 100.0, "thesis": True})
-    c = build_config({"kp": 100.0, "thesis": True, "hold_s": 0.6})
+    a = resolve({"kp": 100, "thesis": True})
+    b = resolve({"kp": 100.0, "thesis": True})
+    c = resolve({"kp": 100.0, "thesis": True, "hold_s": 0.6})
     assert run_key(a) == run_key(b) != run_key(c)
     assert len(run_key(a)) == 16 and int(run_key(a), 16) >= 0
 

@@ -24,10 +24,10 @@ to a JSONL file as soon as it finishes. Rerunning a sweep onto the same file res
     mu_static = [1.0, 2.0]
     constant_force_n = [2.45, 4.91]
 
-Parameters: every :class:`~sim.run.scenario.ScenarioConfig` field but ``product``, ``controller``
+Parameters: every :class:`~sim.config.scenario_config.ScenarioConfig` field but ``product``, ``controller``
 and ``sequence`` (``dt_s``, ``mu_static``, ``presettle_s``, ...), every
 :class:`~sdh_control.sequencer.SequenceConfig` field (``load_phase``, ``excite``, ``hold_s``, ...), every
-:class:`~sdh_control.grasp_controller.ControllerConfig` field but ``rate_hz`` (set from
+:class:`~sdh_control.config.ControllerConfig` field but ``rate_hz`` (set from
 ``dt_s``) and ``nominal`` (``kp``, ``kd``, ``gamma``, ``fn_init_n``, ``constant_force_n``, ...),
 and ``product``, ``product_file``, ``thesis`` (the ``thesis`` preset), ``preset`` (a preset by name).
 Presets set defaults; parameters given
@@ -41,13 +41,12 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
-from sim.cli import one_line
+from sim.loader import shipped_files, one_line
 from sim.config.scenario_config import ScenarioConfig
-from sim.config.loader import ConfigError, read_toml, suggest
+from sim.loader import ConfigError, read_toml, suggest
 from sim.physics.products import Product
 from sim.config.run_config import PARAMETERS, check_value, resolve, run_key
 
@@ -84,9 +83,7 @@ class Sweep:
 
 def shipped_sweeps() -> dict[str, Path]:
     """The sweep files shipped in ``sim/data/sweeps``: ``{name: path}``."""
-    folder = resources.files("sim").joinpath("data").joinpath("sweeps")
-    return {Path(str(p)).stem: Path(str(p)) for p in sorted(folder.iterdir(), key=lambda p: p.name)
-            if p.name.endswith(".toml")}
+    return shipped_files("sweeps")
 
 
 def load_sweep(path_or_name: str | Path) -> Sweep:

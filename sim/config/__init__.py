@@ -1,5 +1,6 @@
 """Configuration of a run: :class:`~sim.config.scenario_config.ScenarioConfig` (nesting the
-library's ControllerConfig and SequenceConfig), the one TOML loader, and the resolution of
-defaults, run files, presets and explicit values into one validated configuration."""
+library's ControllerConfig and SequenceConfig) and the resolution of defaults, run files,
+presets and explicit values into one validated configuration (the TOML files themselves are
+read and written by :mod:`sim.loader`)."""
 
-__all__ = ["scenario_config", "loader", "run_config"]
+__all__ = ["scenario_config", "run_config"]

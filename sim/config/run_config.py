@@ -34,7 +34,6 @@ import dataclasses
 import functools
 import hashlib
 import json
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -43,7 +42,7 @@ import numpy as np
 from sdh_control.config import ControllerConfig
 from sdh_control.sequencer import SequenceConfig
 from sim.config.scenario_config import ScenarioConfig
-from sim.config.loader import ConfigError, build, coerce, field_hints, read_toml, suggest, to_table, write_toml
+from sim.loader import shipped_files, ConfigError, build, coerce, field_hints, read_toml, suggest, to_table, write_toml
 from sim.physics.products import Product, get_product, load_inventory, load_product_file, product_from_mapping, product_to_mapping
 from sim.physics.world_config import WorldConfig
 
@@ -92,9 +91,7 @@ def check_value(name: str, value: Any) -> Any:
 
 def presets() -> dict[str, Path]:
     """The shipped presets, ``{name: path}`` (``sim/data/presets/*.toml``)."""
-    folder = resources.files("sim").joinpath("data").joinpath("presets")
-    return {Path(str(p)).stem: Path(str(p)) for p in sorted(folder.iterdir(), key=lambda p: p.name)
-            if p.name.endswith(".toml")}
+    return shipped_files("presets")
 
 
 @functools.lru_cache(maxsize=None)

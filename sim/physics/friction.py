@@ -81,13 +81,12 @@ class FrictionSwitch:
             v[2] + w[0] * ry - w[1] * rx,
         )
 
-    def update(self, contacts: list[TrueContact], phalanx_states: dict[str, tuple] | None = None) -> None:
+    def update(self, contacts: list[TrueContact], phalanx_states: dict[str, tuple]) -> None:
         """Re-evaluate every phalanx from this step's contacts; switch where needed.
 
         ``phalanx_states``: this step's pybullet link state (with velocities and forward
         kinematics) of each phalanx or of a frame fixed to it, by phalanx link name (e.g.
-        :attr:`sim.physics.sensors.SensorReadout.phalanx_states`); the phalanx links are queried the
-        same way when omitted. The item's link
+        :attr:`sim.physics.sensors.SensorReadout.phalanx_states`). The item's link
         states are read without forward kinematics: their centres of mass, like the contact
         points, are those of the start of the last step (the lever arm of ``w x r`` is off by
         at most ``v dt``, 0.5 mm at 1 m/s and 0.5 ms); the velocities are current."""
@@ -95,11 +94,6 @@ class FrictionSwitch:
         cid = world.cid
         speeds = dict.fromkeys(self.kinetic, 0.0)
         if contacts:
-            if phalanx_states is None:
-                links = list(world.phalanx_links.values())
-                phalanx_states = dict(zip(world.phalanx_links, pb.getLinkStates(
-                    world.gripper.body_id, links, computeLinkVelocity=1, computeForwardKinematics=1,
-                    physicsClientId=cid)))
             wanted: dict[int, list[int]] = {}
             for c in contacts:
                 links = wanted.setdefault(c.body_id, [])

@@ -10,7 +10,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from sim.config.loader import ConfigError
+from sim.loader import ConfigError
 
 __all__ = ["ProductError", "UnknownProductError", "Friction", "Sphere", "SphereGroup", "ProductBase", "check_id",
            "as_float", "positive", "non_negative", "instance", "text"]

@@ -29,7 +29,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Union
 
-from sim.config.loader import ConfigError, build, read_toml, to_table
+from sim.loader import ConfigError, build, read_toml, to_table
 from sim.physics.product_kinds import (
     BallProduct, NetArrangement, NetGeometry, NetPackage, NetProduct, PendulumLink, PendulumProduct,
 )

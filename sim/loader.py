@@ -23,7 +23,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ConfigError", "read_toml", "coerce", "build", "to_table", "write_toml", "suggest", "field_hints"]
+import tomli_w  # writing TOML: the standard library only reads it
+
+__all__ = ["ConfigError", "read_toml", "coerce", "build", "to_table", "write_toml", "suggest", "field_hints", "one_line",
+           "shipped_files"]
 
 
 class ConfigError(ValueError):
@@ -190,11 +193,6 @@ def write_toml(path: str | Path, data: Mapping[str, Any], *, header: str = "") -
     raises :class:`ConfigError`). The writer is ``tomli-w``: TOML's standard library
     module only reads, and tomli-w writes floats with ``repr``, so they read back exactly."""
     path = Path(path)
-    try:
-        import tomli_w
-    except ImportError:
-        raise ConfigError("cannot write it: writing TOML needs the 'tomli-w' package (pip install tomli-w)",
-                          source=f"config file {path}") from None
     text = (header + "\n" if header else "") + tomli_w.dumps(dict(data))
     try:
         with path.open("x", encoding="utf-8") as fh:
@@ -205,3 +203,18 @@ def write_toml(path: str | Path, data: Mapping[str, Any], *, header: str = "") -
     except OSError as err:
         raise ConfigError(f"cannot write it: {err.strerror or err}", source=f"config file {path}") from None
     return path
+
+
+def one_line(exc: BaseException) -> str:
+    """The first line of an exception's message (its type's name when it has none)."""
+    text = str(exc)
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def shipped_files(folder: str) -> dict[str, Path]:
+    """The TOML files shipped in ``sim/data/<folder>``: ``{name: path}``, by name."""
+    from importlib import resources
+
+    root = resources.files("sim").joinpath("data").joinpath(folder)
+    return {Path(str(p)).stem: Path(str(p)) for p in sorted(root.iterdir(), key=lambda p: p.name)
+            if p.name.endswith(".toml")}
