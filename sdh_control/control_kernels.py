@@ -64,7 +64,8 @@ def finger_accelerations(points, rotations, object_position, drift, acc_cmd, ome
     """Finger joint accelerations (4,) that make each contact point accelerate with the
     object's material point there (time derivative of the grasping constraint
     ``J_h theta_dot = G^T zeta``, eq. 3-60):
-    ``J qdd = R^T (a_o + alpha perp(r) - omega^2 r - drift) - J_carriage a_c`` in contact
+    ``J qdd = R^T (a_o + alpha perp(r) - omega^2 r - drift) - J_carriage a_c`` (``perp(r)`` is ``r`` turned
+    by +90 deg in the plane) in contact
     rows; ``drift`` (2, 3) is each finger point's acceleration at zero joint acceleration
     (:func:`point_drifts`), ``acc_cmd`` the object's (x, z, rot) acceleration, ``omega`` its
     rate [rad/s]."""

@@ -25,13 +25,7 @@ from sdh_control.grasp import GraspQuality, grasp_quality, isotropy_3
 from sdh_control.model import HandModel, PadPoint
 from sdh_control.planar_kernels import contact_kinematics, grasp_pinv, hand_object_jacobian, planar_grasp_matrix, point_drifts
 
-__all__ = ["GraspKinematics", "grasp_kinematics", "perp"]
-
-
-def perp(r: np.ndarray) -> np.ndarray:
-    """In-plane vector ``n_p x r`` for ``r`` in world axes (x, y, z): ``r`` turned by +90 deg
-    about the plane normal ``-y``, i.e. ``(x, z) -> (-z, x)``."""
-    return np.array([-r[2], 0.0, r[0]])
+__all__ = ["GraspKinematics", "grasp_kinematics"]
 
 
 @dataclass(frozen=True)
@@ -96,20 +90,6 @@ class GraspKinematics:
     def normals(self) -> np.ndarray:
         """Inward contact normals in the world (2, 3)."""
         return self.rotations[:, :, 0]
-
-    def with_object_position(self, object_position: np.ndarray) -> "GraspKinematics":
-        """The same contacts seen from another object frame origin [m] (only G changes)."""
-        pos = np.asarray(object_position, dtype=float)
-        return GraspKinematics(
-            contacts=self.contacts, object_position=pos, points=self.points, rotations=self.rotations,
-            G=planar_grasp_matrix(self.points - pos, self.rotations), J=self.J, J_carriage=self.J_carriage,
-            drifts=self.drifts,
-        )
-
-    def grip_width(self) -> float:
-        """Distance between the two contact points [m]."""
-        return float(np.linalg.norm(self.points[1] - self.points[0]))
-
 
 def grasp_kinematics(
     model: HandModel,

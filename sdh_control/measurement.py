@@ -48,11 +48,6 @@ class Measurement:
         """The reading of one pad by frame name."""
         return self.pads[PAD_FRAMES.index(name)]
 
-    def finger_force_n(self, finger: int) -> float:
-        """Total normal force felt by a finger's two pads [N]."""
-        i = 2 * (finger - 1)
-        return self.pads[i].force_n + self.pads[i + 1].force_n
-
     def finger_in_contact(self, finger: int) -> bool:
         """True when either pad of the finger feels contact."""
         i = 2 * (finger - 1)

@@ -244,12 +244,6 @@ class HandModel:
         except KeyError:
             raise KeyError(f"unknown frame {frame!r}") from None
 
-    def finger_of(self, joint_or_pad: str) -> int:
-        """Finger number (1 or 2) of a finger joint or pad name."""
-        if not joint_or_pad.startswith(("f1_", "f2_")):
-            raise KeyError(f"{joint_or_pad!r} is not a finger joint or pad")
-        return int(joint_or_pad[1])
-
     def finger_columns(self, finger: int) -> np.ndarray:
         """Indices in ``v`` of the proximal and distal joint of ``finger`` (1 or 2)."""
         if finger not in (1, 2):

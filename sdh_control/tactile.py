@@ -216,17 +216,6 @@ class PadReading:
         if not isinstance(self.in_contact, (bool, np.bool_)):
             raise ValueError(f"in_contact must be a bool, got {self.in_contact!r}")
 
-    @property
-    def cop_u_m(self) -> float:
-        """COP along the phalanx [m]."""
-        return self.cop_m[0]
-
-    @property
-    def cop_v_m(self) -> float:
-        """COP across the phalanx [m]."""
-        return self.cop_m[1]
-
-
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _pressure_moments(p: np.ndarray, u_centres: np.ndarray, v_centres: np.ndarray) -> tuple[float, float, float]:
     """Sum of the pressures, negative ones counted as zero [Pa], and its first moments about

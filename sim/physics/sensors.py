@@ -125,13 +125,6 @@ class PadSensors:
             physicsClientId=world.cid,
         )
 
-    def pad_frames(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """World position and rotation of each pad frame, from pybullet (one batched query)."""
-        return {
-            pad: (np.asarray(st[4]), np.asarray(pb.getMatrixFromQuaternion(st[5])).reshape(3, 3))
-            for pad, st in zip(PAD_FRAMES, self._pad_link_states())
-        }
-
     def true_contacts(self, states: tuple | None = None) -> list[TrueContact]:
         """Every gripper contact with positive normal force, with pad coordinates.
 

@@ -94,12 +94,6 @@ class ContactPoint:
         """Penetration depth, ``max(0, -distance)`` [m]."""
         return max(0.0, -self.distance_m)
 
-    @property
-    def tangential_force(self) -> np.ndarray:
-        """Friction force vector on A... as pybullet reports it (world axes) [N]."""
-        return self.friction1_n * self.friction_dir1 + self.friction2_n * self.friction_dir2
-
-
 @dataclass
 class _GripperIndex:
     body_id: int
@@ -284,12 +278,6 @@ class World:
         rot = np.asarray(pb.getMatrixFromQuaternion(s[5], physicsClientId=self.cid)).reshape(3, 3)
         return pos, rot
 
-    def link_velocity(self, link: int, body: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """World linear velocity of a link frame's origin [m/s] and angular velocity [rad/s]."""
-        body = self.gripper.body_id if body is None else body
-        s = pb.getLinkState(body, link, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=self.cid)
-        return np.asarray(s[6]), np.asarray(s[7])
-
     # ------------------------------------------------------------ items
     def body_state(self, item: PlanarBody) -> tuple[np.ndarray, np.ndarray]:
         """Planar chain joints ``(x, z, theta_y, hinges...)`` and their rates."""
@@ -347,13 +335,6 @@ class World:
         for it, f in zip(items, forces_n.tolist()):
             sjm(it.body_id, it.slider_joints, mode, forces=f, physicsClientId=cid)
 
-    def reset_body(self, item: PlanarBody, x: float = 0.0, z: float = 0.0) -> None:
-        """Put a planar body at ``origin + (x, 0, z)`` at rest."""
-        joints = list(item.planar_joints) + list(item.extra_joints)
-        values = [x, z] + [0.0] * (len(joints) - 2)
-        for j, val in zip(joints, values):
-            pb.resetJointState(item.body_id, j, val, 0.0, physicsClientId=self.cid)
-
     def apply_planar_force(self, item: PlanarBody, fx: float, fz: float) -> None:
         """A force (fx, fz) [N] on the item's planar chain for the next step (its prismatic
         joints): used for net links and external test loads."""
@@ -370,10 +351,6 @@ class World:
         else:
             raw = pb.getContactPoints(bodyA=body_a, bodyB=body_b, physicsClientId=self.cid)
         return [ContactPoint.from_pybullet(c) for c in raw]
-
-    def gripper_contacts(self) -> list[ContactPoint]:
-        """All contacts of the gripper (A = gripper)."""
-        return self.contacts(self.gripper.body_id)
 
     # ------------------------------------------------------------ stepping
     def step(self) -> None:
