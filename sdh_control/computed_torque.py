@@ -215,7 +215,8 @@ class ComputedTorque:
         kinematics: GraspKinematics | None = None,
         object_mass_kg: float | None = None,
     ) -> CTResult:
-        """Finger torques for the measured joints and the estimated object state.
+        """Finger torques for the measured joints and the estimated object state: the computed-torque
+        law of eq. 4-21/4-22 on the combined dynamics of eq. 3-74 to 3-79, evaluated with RNEA.
 
         Parameters
         ----------

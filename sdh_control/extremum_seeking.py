@@ -53,7 +53,8 @@ class ExtremumSeeking:
         self, eta1_f: float, eta2_f: float, dt_s: float, fn_limit_n: float = math.inf,
         gamma: float | None = None,
     ) -> float:
-        """Advance by ``dt_s`` [s] with the filtered slips [m/s]; returns ``f_n,ref`` [N],
+        """Eq. 4-46 / 6-10, ``f_n,ref_dot = gamma (|eta_1,f| + |eta_2,f|)``, integrated over
+        ``dt_s`` [s] with the filtered slips [m/s]; returns ``f_n,ref`` [N],
         whose increase stops at ``fn_limit_n`` (the hardware's largest achievable gripping
         force); the reference never decreases.
         ``gamma`` [N/m] overrides the gain for this step (e.g. a probing gain while lifting)."""

@@ -201,7 +201,8 @@ def time_above(
     dt_s: float | None = None,
     times_s: ArrayLike | None = None,
 ) -> float:
-    """``t%(GQM% > threshold)``: share of the run time with GQM% strictly above threshold [%].
+    """``t%(GQM% > threshold)`` (thesis 6-1-1): share of the run time with GQM% strictly above
+    threshold [%].
 
     Parameters
     ----------
@@ -291,7 +292,8 @@ def force_bounds(
     g: float = 9.81,
     margin: float = 1.5,
 ) -> ForceBounds:
-    """Gripping-force bounds for an item (evaluation only; the controller does not know m, mu).
+    """Gripping-force bounds for an item (eq. 4-12 to 4-14; evaluation only: the controller does
+    not know m, mu).
 
     Parameters
     ----------

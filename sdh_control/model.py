@@ -330,7 +330,7 @@ class HandModel:
         return pin.nonLinearEffects(self.model, self.data, np.asarray(q, float), np.asarray(v, float)).copy()
 
     def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Coriolis matrix C(q, v) with ``C v = h - g`` and ``Mdot - 2C`` skew-symmetric."""
+        """Coriolis matrix C(q, v) with ``C v = h - g`` and ``Mdot - 2C`` skew-symmetric (eq. 3-70)."""
         return pin.computeCoriolisMatrix(self.model, self.data, np.asarray(q, float), np.asarray(v, float)).copy()
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
@@ -338,7 +338,8 @@ class HandModel:
         return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, float)).copy()
 
     def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """Inverse dynamics ``M(q) a + h(q, v)`` by RNEA; ``a`` includes the carriage
+        """Inverse dynamics ``M(q) a + h(q, v)`` by RNEA (the finger dynamics of eq. 3-65 / 3-67,
+        with the carriage); ``a`` includes the carriage
         acceleration, so the finger torques include the palm's inertial loads."""
         return pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(v, float), np.asarray(a, float)).copy()
 

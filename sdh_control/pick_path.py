@@ -60,7 +60,8 @@ THESIS_PLACE = (0.96, 0.0)  # [m] place point relative to the pick point
 # -------------------------------------------------------------------- pick and place
 @dataclass(frozen=True, slots=True)
 class PickAndPlacePath:
-    """The thesis' triangular pick-and-place path: pick -> apex -> place, two straight legs.
+    """The thesis' triangular pick-and-place path (section 5-6, eq. 5-3 to 5-9): pick -> apex ->
+    place, two straight legs.
 
     Parameters
     ----------
@@ -224,7 +225,8 @@ def largest_acceleration_direction(path: PickAndPlacePath | LinearSegment
 # ---------------------------------------------------------------------------- shake
 @dataclass(frozen=True, slots=True)
 class Shake:
-    """Excitation: bang-bang acceleration +a, -a, -a, +a (blocks of T/4) along a direction.
+    """Excitation (thesis 6-4): bang-bang acceleration +a, -a, -a, +a (blocks of T/4) along a
+    direction.
 
     Zero velocity at the start and zero net velocity and displacement after every cycle
     (module docstring). The displacement lies in [0, a T^2/16] along ``direction``.

@@ -132,7 +132,7 @@ def contact_kinematics(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, ca
 def planar_grasp_matrix(positions, rotations):
     """Grasp matrix ``G = [G_1 ... G_k]``, ``G_i = [R_i; hat(p_i) R_i] B_i`` (eq. 3-43,
     3-46 to 3-50), planar: rows (x, z, rot about -y), columns (normal, tangent) per contact
-    (3 x 2k), so ``F_o = G f``. Contacts at ``positions`` (k, 3) [m] relative to the object
+    (3 x 2k), so ``F_o = G f`` (for the thesis' block, the lifting wrench of eq. 3-51 to 3-53). Contacts at ``positions`` (k, 3) [m] relative to the object
     origin, frames ``rotations`` (k, 3, 3) (columns: normal, tangent, binormal). Per column
     ``d`` (the contact axis in the world): force rows ``(d_x, d_z)``, moment row
     ``(p x d) . (-y) = p_x d_z - p_z d_x``. No input checks."""
@@ -210,7 +210,7 @@ def _cross(a, b):
 
 @numba.njit(**JIT_OPTIONS)
 def point_drifts(motion, points):
-    """Drift term ``Jdot_h theta_dot`` of the hand Jacobian (the part of the contact
+    """Drift term ``Jdot_h theta_dot`` of the hand Jacobian (time derivative of eq. 3-33; the part of the contact
     acceleration at zero joint acceleration that the derivative of eq. 3-60 needs): the
     classical acceleration [m/s^2] (2, 3) of the finger material point at each of ``points``
     (2, 3), from its phalanx frame's ``motion`` (2, 5, 3): world position, linear and angular

@@ -241,7 +241,8 @@ def _pressure_moments(p: np.ndarray, u_centres: np.ndarray, v_centres: np.ndarra
 def pad_reading_values(
     p: np.ndarray, u_centres: np.ndarray, v_centres: np.ndarray, taxel_area_m2: float
 ) -> tuple[float, float, float]:
-    """Total normal force [N] (non-finite when any pressure is) and centre of pressure (u, v)
+    """Pad force and centre of pressure (thesis 2-3, 6-2): total normal force [N] (non-finite
+    when any pressure is) and centre of pressure (u, v)
     [m] of one frame of taxel pressures ``p`` [Pa]: the arithmetic of :func:`read_pad`
     without its checks (compiled, callable from other kernels)."""
     total, su, sv = _pressure_moments(p, u_centres, v_centres)
@@ -373,7 +374,8 @@ class SlipFilter:
         return self._filt
 
     def update(self, cop_m: float, in_contact: bool) -> tuple[float, float]:
-        """Feed one sensor frame.
+        """Feed one sensor frame: the slip ``eta = d COP / dt`` (thesis 2-3, 6-2) and its
+        first-order low-pass.
 
         Parameters
         ----------

@@ -80,3 +80,19 @@ def test_the_table_names_no_removed_function() -> None:
                  "grasp:hand_object_jacobian", "grasp:internal_force`", "computed_torque:combined_dynamics",
                  "planar_grasp_matrix_fast"):
         assert gone not in text
+
+
+EQUATION = re.compile(r"\d-\d+")
+
+
+@pytest.mark.parametrize("cells", ROWS, ids=[c[0] + " " + c[1][:30] for c in ROWS])
+def test_every_live_function_names_its_equation(cells: list[str]) -> None:
+    """The live function's own docstring names (one of) the thesis equations of its row, so a
+    reader of the code finds the equation without the table."""
+    eq, live = cells[0], cells[2]
+    numbers = EQUATION.findall(eq)
+    if not numbers:  # our own additions (e.g. the sphere centre) have no thesis number
+        return
+    module, qualname = NAME.findall(live)[0]
+    doc = _resolve(module, qualname).__doc__ or ""
+    assert any(n in doc for n in numbers), f"{module}:{qualname} does not name {eq} in its docstring"
