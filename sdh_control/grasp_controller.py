@@ -14,7 +14,10 @@ pick sequencer, :class:`sdh_control.sequencer.PickSequence`), one :class:`Contro
 - ``LOAD``: the slow lift-off; extremum seeking with the probing gain ``gamma_load`` while the
   palm moves (``probing=True``), the mass estimate with ``mass_rate_load``; on entering the
   move mode the desired pose is re-captured where the item sits;
-- ``MOVE``: transport and hold; extremum seeking with ``gamma`` (thesis eq. 6-10).
+- ``MOVE``: transport and hold; extremum seeking with ``gamma`` (thesis eq. 6-10);
+- ``PLACE`` (:meth:`place`): computed torque at a reference the caller chooses (the
+  sequencer's lowering and release ramp), with no adaptation, mass update or slip events;
+- ``OPEN`` (:meth:`open`): joint-space opening, the closing run outwards.
 
 Per tick in the grasp modes: slip filters on each pad's COP -> object estimate (pads and
 joints) -> slip events (re-capture the desired pose when one ends) -> computed torque with the
@@ -48,6 +51,8 @@ class ControllerMode(Enum):
     SQUEEZE = "squeeze"
     LOAD = "load"
     MOVE = "move"
+    PLACE = "place"
+    OPEN = "open"
 
 
 #: the modes of :meth:`GraspController.grasp` (computed torque on the object pose)
@@ -110,6 +115,7 @@ class GraspController:
         self.slipping = False
         self.reanchors = 0
         self.fn_ref_n = math.nan
+        self._open_from: np.ndarray | None = None  # finger angles where the opening began
 
     # ------------------------------------------------------------------ slip
     def _slips(self, meas: Measurement) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -255,3 +261,56 @@ class GraspController:
             res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res,
             est.kinematics.gqm(), self.slipping,
         )
+
+    # ------------------------------------------------------------------ place
+    def place(
+        self,
+        meas: Measurement,
+        palm_setpoint: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
+        fn_ref_n: float,
+    ) -> ControlOutput:
+        """Computed torque on the object pose (the desired pose as last captured) with the
+        reference ``fn_ref_n`` [N] chosen by the caller: no extremum seeking, no mass update,
+        no slip events (the floor of the place box takes the item over, which the pads feel
+        as slip). Used while the palm lowers onto the floor and while the grip is released."""
+        if self.x_offset is None:
+            raise RuntimeError("call start_grasp() before place()")
+        raw, filt = self._slips(meas)
+        q, v = meas.q, meas.v
+        est = self.estimator.estimate(meas)
+        fn_ref = float(fn_ref_n)
+        if not est.valid:
+            tau = self.model.gravity(q)[self._fi]
+            return ControlOutput(tau, fn_ref, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
+        pos_d, vel_d, acc_d = palm_setpoint
+        off = self.x_offset
+        x_d = np.array([pos_d[0] + off[0], pos_d[1] + off[1], off[2]])
+        res = self.ct.compute(
+            q, v, est.contacts, est.pose, est.twist, x_d, np.array([vel_d[0], vel_d[1], 0.0]),
+            np.array([acc_d[0], acc_d[1], 0.0]), fn_ref, carriage_acc=np.array(acc_d),
+            kinematics=est.kinematics, object_mass_kg=self.mass.mass_kg,
+        )
+        self.fn_ref_n = fn_ref
+        return ControlOutput(res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res, est.kinematics.gqm(), self.slipping)
+
+    def open(self, meas: Measurement, speed_rad_s: float, opening_rad: float) -> ControlOutput:
+        """Open both fingers in joint space: from the angles of the first call, the proximal
+        references move outwards at ``speed_rad_s`` [rad/s] by at most ``opening_rad`` [rad],
+        the distal ones the opposite way (the pads keep their orientation), tracked by the
+        closing's gravity-compensated PD."""
+        c = self.config
+        q, v = meas.q, meas.v
+        qf = q[self._fi]
+        if self._open_from is None:
+            self._open_from = qf.copy()
+            self._q_ref = qf.copy()
+        step = float(speed_rad_s) * c.dt_s
+        for j in (0, 2):
+            target = self._open_from[j] - float(opening_rad)
+            moved = max(self._q_ref[j] - step, target) - self._q_ref[j]
+            self._q_ref[j] += moved
+            self._q_ref[j + 1] -= moved
+        tau = self.model.gravity(q)[self._fi] + c.close_kp * (self._q_ref - qf) - c.close_kd * v[self._fi]
+        raw, filt = self._slips(meas)
+        return ControlOutput(np.clip(tau, -self._effort, self._effort), math.nan, raw, filt, self.mass.mass_kg,
+                             None, None, math.nan, False)

@@ -1,8 +1,9 @@
 """The pick's phase sequence, as a real SDH driver runs it (thesis 5-6, 6; SPEC section 7).
 
-:class:`SequenceConfig` holds the parameters of the phases: how long the hand waits, closes and
-squeezes, the load phase's tugs and slow lift-off, the optional excitation, the hold at the
-place location, and how long a finger may lack pad contact before the item counts as lost.
+:class:`SequenceConfig` (:mod:`sdh_control.sequence_config`) holds the parameters of the phases:
+how long the hand waits, closes and squeezes, the load phase's tugs and slow lift-off, the
+optional excitation, the placing (or the hold at the place location), and how long a finger
+may lack pad contact before the item counts as lost.
 
 :class:`PickSequence` runs them. Each control tick the driver reads a
 :class:`~sdh_control.measurement.Measurement`, calls :meth:`PickSequence.step`, and sends
@@ -25,82 +26,47 @@ Phases (:class:`Phase`, in this order; ``PHASES`` holds their names):
                  rises (``LOAD``; the "load" phase of Romano et al. 2011);
 5. ``excite``    (optional) the shake before transport (thesis 6-4) (``MOVE``);
 6. ``transport`` the triangle path to the place box, from the lifted point (``MOVE``);
-7. ``hold``      at the place location for ``hold_s`` (``MOVE``); then ``Status.DONE``.
+7. ``hold``      without ``place``: at the place location for ``hold_s`` (``MOVE``); then
+                 ``Status.DONE``.
+
+With ``place`` (the default; thesis 7-2, "Placement") the transport is followed instead by:
+
+8. ``lower``     the palm goes straight down at ``lower_speed_m_s``, the reference held at the
+                 transport's last value with no adaptation (``PLACE``), until the
+                 :class:`~sdh_control.placing.TouchdownDetector` feels the item stop on the
+                 floor; reaching the lowest safe palm height first
+                 (:func:`~sdh_control.placing.lowest_palm_z`) ends the pick still holding it
+                 (``Status.NOT_PLACED``);
+9. ``release``   the palm stops where it is and the reference ramps to zero over ``release_s``
+                 (``PLACE``);
+10. ``open``     the fingers open by ``open_rad`` in joint space (``OPEN``);
+11. ``retreat``  the palm rises by ``retreat_m``, the fingers held open (``OPEN``); then
+                 ``Status.DONE``.
 
 From the squeeze on, a finger without pad contact for ``loss_window_s`` ends the pick
-(``Status.LOST``, with the time the contact went). :func:`grasp_pose` gives where the approach
-should leave the palm and fingers around an item of a given size.
+(``Status.LOST``, with the time the contact went), until the grip is let go (the release).
+:func:`grasp_pose` (:mod:`sdh_control.grasp_pose`) gives where the approach should leave the
+palm and fingers around an item of a given size.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from enum import Enum
 from typing import NamedTuple
 
 from sdh_control.extremum_seeking import plan_excitation
 from sdh_control.grasp_controller import ControlOutput, ControllerMode, GraspController
+from sdh_control.grasp_pose import GraspPose, grasp_pose
 from sdh_control.measurement import Measurement
-from sdh_control.model import FingerGeometry
-from sdh_control.tactile import DISTAL_PAD
+from sdh_control.placing import TouchdownDetector, lowest_palm_z
 from sdh_control.pick_path import PickAndPlacePath, Shake
+from sdh_control.sequence_config import SequenceConfig
 from sdh_control.profiles import synchronised_segment
 from sdh_control.trajectory import Hold, PalmTrajectory
 from sdh_control.validation import require_positive
 
-__all__ = ["SequenceConfig", "Phase", "PHASES", "Status", "SequenceTick", "PickSequence", "GraspPose", "grasp_pose"]
-
-@dataclass(frozen=True)
-class SequenceConfig:
-    """Parameters of the pick's phases (units in the names).
-
-    Attributes
-    ----------
-    settle_s: wait with the hand open before closing [s].
-    close_timeout_s: the fingers closing without both pads feeling the item this long ends the
-        pick [s].
-    squeeze_s: duration of the squeeze; the reference ramps over its first half [s].
-    load_phase: lift the item slowly before transport (not in the thesis; the "load" phase of
-        Romano et al. 2011).
-    load_lift_m, load_speed_m_s: height [m] and speed [m/s] of that lift.
-    load_hold_s: pause at the top of the lift [s].
-    load_tugs, load_tug_accel_m_s2, load_tug_period_s, load_tug_slip_m: before the lift, tug the
-        item straight up and back (one cycle of the excitation pattern: zero net motion; peak
-        acceleration [m/s^2], period [s]) while probing, and again as long as the pads slid
-        more than ``load_tug_slip_m`` [m] along the item during the last tug (it did not
-        follow), at most ``load_tugs`` times. The pads slide back on the way down, so the
-        probing adaptation stays on the pads. 0 switches it off. Measured (docs/results.md):
-        without tugs the 1 kg ball is lost at lift-off; with them every ball is held.
-    excite: shake before transport (thesis 6-4).
-    hold_s: hold at the place location [s].
-    loss_window_s: a finger without pad contact this long means the item is lost [s].
-    """
-
-    settle_s: float = 0.1
-    close_timeout_s: float = 1.5
-    squeeze_s: float = 0.3
-    load_phase: bool = True
-    load_lift_m: float = 0.02
-    load_speed_m_s: float = 0.05
-    load_hold_s: float = 0.1
-    load_tugs: int = 6
-    load_tug_accel_m_s2: float = 1.5
-    load_tug_period_s: float = 0.4
-    load_tug_slip_m: float = 0.004
-    excite: bool = False
-    hold_s: float = 0.5
-    loss_window_s: float = 0.02
-
-    def __post_init__(self) -> None:
-        for name in ("settle_s", "close_timeout_s", "squeeze_s", "load_lift_m", "load_speed_m_s", "load_hold_s",
-                     "load_tug_accel_m_s2", "load_tug_period_s", "load_tug_slip_m", "hold_s", "loss_window_s"):
-            require_positive(getattr(self, name), name)
-        for name in ("load_phase", "excite"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
-        if not (isinstance(self.load_tugs, int) and not isinstance(self.load_tugs, bool) and self.load_tugs >= 0):
-            raise ValueError(f"load_tugs must be a non-negative integer, got {self.load_tugs!r}")
+__all__ = ["SequenceConfig", "Phase", "PHASES", "PLACING_PHASES", "Status", "SequenceTick", "PickSequence", "GraspPose", "grasp_pose"]
 
 
 class Phase(Enum):
@@ -113,15 +79,25 @@ class Phase(Enum):
     EXCITE = "excite"
     TRANSPORT = "transport"
     HOLD = "hold"
+    LOWER = "lower"
+    RELEASE = "release"
+    OPEN = "open"
+    RETREAT = "retreat"
 
 
 #: the phase names in order (``PHASES.index(name)`` is a phase's number in recorded series)
 PHASES = tuple(p.value for p in Phase)
 _ORDER = {p: i for i, p in enumerate(Phase)}
-_SETTLE, _CLOSE, _SQUEEZE, _LOAD, _EXCITE, _TRANSPORT, _HOLD = Phase
+_SETTLE, _CLOSE, _SQUEEZE, _LOAD, _EXCITE, _TRANSPORT, _HOLD, _LOWER, _RELEASE, _OPEN, _RETREAT = Phase
 _MODE = {_SETTLE: ControllerMode.HOLD_OPEN, _CLOSE: ControllerMode.CLOSE, _SQUEEZE: ControllerMode.SQUEEZE,
          _LOAD: ControllerMode.LOAD, _EXCITE: ControllerMode.MOVE, _TRANSPORT: ControllerMode.MOVE,
-         _HOLD: ControllerMode.MOVE}
+         _HOLD: ControllerMode.MOVE, _LOWER: ControllerMode.PLACE, _RELEASE: ControllerMode.PLACE,
+         _OPEN: ControllerMode.OPEN, _RETREAT: ControllerMode.OPEN}
+#: the placing phases, after the transport (with ``SequenceConfig.place``)
+PLACING_PHASES = (_LOWER.value, _RELEASE.value, _OPEN.value, _RETREAT.value)
+_PLACE_STEP = frozenset((_LOWER, _RELEASE, _OPEN, _RETREAT))
+#: no pad-loss check while closing, nor once the grip is being let go
+_NO_LOSS_CHECK = frozenset((_SETTLE, _CLOSE, _RELEASE, _OPEN, _RETREAT))
 _EXCITE_S = 0.8  # plan_excitation's shake: 2 cycles of 0.4 s
 
 
@@ -129,7 +105,8 @@ class Status(Enum):
     """Where the sequence stands after a tick."""
 
     RUNNING = "running"
-    DONE = "done"  # the hold at the place location is over
+    DONE = "done"  # the hold at the place location (or the retreat after placing) is over
+    NOT_PLACED = "not_placed"  # the palm reached its lowest safe height without a touch-down
     LOST = "lost"  # a finger felt no pad contact for loss_window_s
     NO_GRASP = "no_grasp"  # the fingers closed for close_timeout_s without both feeling the item
 
@@ -157,46 +134,6 @@ class SequenceTick(NamedTuple):
     status: Status
     lost_at_s: float | None = None
     reason: str | None = None
-
-
-@dataclass(frozen=True)
-class GraspPose:
-    """Where the approach leaves the hand around a ball-like item (see :func:`grasp_pose`).
-
-    Attributes
-    ----------
-    proximal_rad: the proximal angle at which the distal phalanx hangs vertical and touches the
-        item at its equator (the distal joint at minus that angle).
-    contact_m: distance along the distal phalanx from the distal joint to that contact [m].
-    geometry: the hand's dimensions it was computed from.
-    """
-
-    proximal_rad: float
-    contact_m: float
-    geometry: FingerGeometry
-
-    def palm_xz(self, centre_xz: tuple[float, float]) -> tuple[float, float]:
-        """The palm position [m] that puts the contacts level with the item's centre (x, z)."""
-        g = self.geometry
-        return (float(centre_xz[0]), float(centre_xz[1] + self.contact_m + g.b + g.c * math.cos(self.proximal_rad)))
-
-    def finger_angles(self, opening_rad: float = 0.0) -> tuple[float, float, float, float]:
-        """Finger joint angles (``FINGER_JOINTS`` order) opened by ``opening_rad`` from the
-        touching pose, the distal phalanges kept vertical [rad]."""
-        th = self.proximal_rad - opening_rad
-        return (th, -th, th, -th)
-
-
-def grasp_pose(geometry: FingerGeometry, radius_m: float) -> GraspPose:
-    """The grasp pose for an item of ``radius_m`` (a vision system's size estimate) [m]: the
-    distal phalanges vertical, touching the sphere at its equator at the thesis' ``d`` along
-    the phalanx, or lower so that the fingertips stay off the floor, within the pad."""
-    g = geometry
-    s = (g.a - g.e - radius_m) / g.c
-    theta = math.asin(max(-0.99, min(0.99, s)))
-    d_contact = max(0.02628, g.l2 - radius_m + 0.006)
-    pad_end = g.distal_pad_start + DISTAL_PAD.length_m
-    return GraspPose(theta, min(d_contact, pad_end - 0.004), g)
 
 
 class PickSequence:
@@ -236,6 +173,9 @@ class PickSequence:
         self._tug_end: float | None = None  # end of the tug in progress [s]
         self._tug_slid = 0.0  # how far the pads slid along the item during it [m]
         self._no_contact_since: list[float | None] = [None, None]
+        self.touchdown: TouchdownDetector | None = None  # the lowering's detector, once it began
+        self._fn_hold = math.nan  # the reference the transport ended with, held while lowering [N]
+        self._lower_end = math.inf  # the lowering reaches the lowest safe palm height [s]
 
     @property
     def phase_starts(self) -> dict[str, float]:
@@ -266,6 +206,10 @@ class PickSequence:
         ctl = self.controller
         if phase is _SETTLE:
             out = ctl.hold_open(meas)
+        elif phase in _PLACE_STEP:
+            out, ended, setpoint = self._place_step(meas, t, setpoint)
+            if ended is not None:
+                return ended
         elif phase is _CLOSE:
             out, touching = ctl.close(meas)
             if touching and ctl.start_grasp(meas):
@@ -282,13 +226,67 @@ class PickSequence:
         if self._tug_end is not None:
             f = out.slip_filtered
             self._tug_slid += 0.5 * (abs(f[0]) + abs(f[1])) * self.dt_s
-        if self.phase is not _SETTLE and self.phase is not _CLOSE:
+        if phase not in _NO_LOSS_CHECK:
             lost_at = self._pad_loss(meas, t)
             if lost_at is not None:
                 self.status = Status.LOST
                 return SequenceTick(phase, mode, setpoint, out, Status.LOST, lost_at,
                                     "a finger lost contact with the item")
         return SequenceTick(phase, mode, setpoint, out, Status.RUNNING)
+
+    def _place_step(self, meas: Measurement, t: float, setpoint: tuple) -> tuple[ControlOutput, SequenceTick | None, tuple]:
+        """One tick of the placing phases; returns the output, the sequence's last tick when
+        it ends on this one without a touch-down (else None), and the set-point (the
+        lowering's first one when it begins on this tick)."""
+        cfg, ctl, phase = self.config, self.controller, self.phase
+        since = t - self._starts[phase]
+        if phase is _LOWER:
+            if self.touchdown is None:
+                setpoint = self._start_lowering(meas, t, setpoint)
+            out = ctl.place(meas, setpoint, self._fn_hold)
+            est = out.estimate
+            rel_z = float(est.pose[1] - meas.q[1]) if est is not None and est.valid else math.nan
+            steady = setpoint[2][1] == 0.0 and setpoint[1][1] < 0.0
+            if self.touchdown.update(t, out.slip_filtered, rel_z, steady):
+                # stop where the palm is and let the grip go from the next tick on
+                self._trajectory = PalmTrajectory(phases=((t, Hold(setpoint[0], 0.0)),))
+                self.phase, self._starts[_RELEASE] = _RELEASE, t
+            elif t >= self._lower_end:
+                self.status = Status.NOT_PLACED
+                reason = (f"no touch-down felt down to the lowest safe palm height z = {setpoint[0][1]:.4f} m "
+                          f"(fingertips {cfg.place_clearance_m * 1000:.0f} mm above the floor)")
+                return out, SequenceTick(phase, _MODE[phase], setpoint, out, Status.NOT_PLACED, None, reason), setpoint
+        elif phase is _RELEASE:
+            out = ctl.place(meas, setpoint, self._fn_hold * max(0.0, 1.0 - since / cfg.release_s))
+            if since >= cfg.release_s:
+                self.phase, self._starts[_OPEN] = _OPEN, t
+        else:
+            out = ctl.open(meas, cfg.open_speed_rad_s, cfg.open_rad)
+            if phase is _OPEN and since >= cfg.open_rad / cfg.open_speed_rad_s:
+                pos = setpoint[0]
+                up = synchronised_segment(pos, (pos[0], pos[1] + cfg.retreat_m), a_path=cfg.lower_accel_m_s2,
+                                          v_path=cfg.retreat_speed_m_s)
+                self._trajectory = PalmTrajectory(phases=((t, up),))
+                self.phase, self._starts[_RETREAT], self._t_end = _RETREAT, t, t + up.duration
+        return out, None, setpoint
+
+    def _start_lowering(self, meas: Measurement, t: float, setpoint: tuple) -> tuple:
+        """Plan the lowering from the palm's set-point straight down to the lowest safe height
+        for the fingers as they are now; returns this tick's set-point."""
+        cfg, ctl = self.config, self.controller
+        model = ctl.model
+        pos = setpoint[0]
+        z_low = lowest_palm_z(model.geometry(), meas.q[model.finger_idx], cfg.place_floor_z_m, cfg.place_clearance_m)
+        self.touchdown = TouchdownDetector(cfg.touchdown_slip_m_s, cfg.touchdown_window_s, cfg.touchdown_hold_s,
+                                           cfg.touchdown_rise_m)
+        self._fn_hold = ctl.fn_ref_n
+        if z_low >= pos[1]:  # already as low as the fingers may go
+            self._lower_end = t
+            return setpoint
+        down = synchronised_segment(pos, (pos[0], z_low), a_path=cfg.lower_accel_m_s2, v_path=cfg.lower_speed_m_s)
+        self._trajectory = PalmTrajectory(phases=((t, down),))
+        self._lower_end = t + down.duration
+        return self._trajectory.sample(t)
 
     def _pad_loss(self, meas: Measurement, t: float) -> float | None:
         """When a finger's pads stopped feeling the item, if that is ``loss_window_s`` ago."""
@@ -325,7 +323,7 @@ class PickSequence:
             else:
                 self._tug_end = None
                 self._trajectory, starts, self._lift_end = _palm_plan(cfg, t, self.palm_start)
-                self._t_end = self._trajectory.t_end
+                self._t_end = math.inf if cfg.place else self._trajectory.t_end
                 if phase is _SQUEEZE:
                     self.phase = next(iter(starts))
                 else:
@@ -343,7 +341,7 @@ class PickSequence:
 
 def _palm_plan(cfg: SequenceConfig, t0: float, start: tuple[float, float]) -> tuple[PalmTrajectory, dict[Phase, float], float]:
     """The palm's motion after the squeeze (or the tugs): [load lift, pause] [shake] path
-    hold, back to back; returns it, the start time of each phase and the end of the lift
+    [hold], back to back (the placing phases plan their own motions as they begin); returns it, the start time of each phase and the end of the lift
     (-1 without one) [s]."""
     segments = []
     starts: dict[Phase, float] = {}
@@ -367,6 +365,9 @@ def _palm_plan(cfg: SequenceConfig, t0: float, start: tuple[float, float]) -> tu
         starts[_EXCITE] = t
     segments.append((path.t0, path))
     starts[_TRANSPORT] = path.t0
-    segments.append((path.t_end, Hold(path.end_pos, cfg.hold_s)))
-    starts[_HOLD] = path.t_end
+    if cfg.place:
+        starts[_LOWER] = path.t_end
+    else:
+        segments.append((path.t_end, Hold(path.end_pos, cfg.hold_s)))
+        starts[_HOLD] = path.t_end
     return PalmTrajectory(phases=tuple(segments)), starts, lift_end

@@ -39,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--constant-force", type=float, metavar="N", help="no high level: hold this reference [N]")
     p.add_argument("--excite", action="store_true", help="shake before transport (thesis 6-4)")
     p.add_argument("--no-load-phase", action="store_true", help="no slow lift-off before transport")
+    p.add_argument("--no-place", action="store_true",
+                   help="do not place the item: hold it above the place box (the pick before placing)")
     p.add_argument("--thesis", action="store_true",
                    help="the thesis' settings: gamma 50, Kp 100, Kd 500, no load phase, no mass estimate")
     p.add_argument("--mu-static", type=float, help="gripper-item static friction (default the product's)")
@@ -65,6 +67,7 @@ def config_of(
     constant_force: float | None = None,
     excite: bool | None = None,
     load_phase: bool | None = None,
+    place: bool | None = None,
     thesis: bool = False,
     mu_static: float | None = None,
     mu_kinetic: float | None = None,
@@ -75,7 +78,7 @@ def config_of(
     the defaults), the thesis' preset if ``thesis``, then every option given (None: not given)."""
     options = {"product": product, "product_file": None if product_file is None else str(product_file),
                "gamma": gamma, "kp": kp, "kd": kd, "fn_init_n": fn_init, "constant_force_n": constant_force,
-               "excite": excite, "load_phase": load_phase, "mu_static": mu_static, "mu_kinetic": mu_kinetic,
+               "excite": excite, "load_phase": load_phase, "place": place, "mu_static": mu_static, "mu_kinetic": mu_kinetic,
                "dt_s": dt, "ground_truth_estimate": ground_truth}
     params = {name: v for name, v in options.items() if v is not None}
     if thesis:
@@ -104,6 +107,8 @@ def summary_text(metrics: dict[str, Any]) -> str:
         outcome = "HELD to the place location"
     else:
         outcome = f"LOST at {f('lost_at_s', '{:.3f}')} s ({metrics['lost_reason']})"
+    if metrics.get("placed") is not None:
+        outcome += ("; PLACED in the place box" if metrics["placed"] else f"; NOT PLACED ({metrics['place_reason']})")
     ctl = metrics["controller"]
     lines = [
         f"product        {metrics['product']}",
@@ -120,6 +125,10 @@ def summary_text(metrics: dict[str, Any]) -> str:
         f"t%(GQM% > 95%) {f('t_percent_gqm_above_95', '{:.1f}')} %",
         f"slip           peak filtered {f('slip_peak_m_s', '{:.4f}')} m/s, raw {f('slip_raw_peak_m_s', '{:.4f}')} m/s; "
         f"peak penetration {f('penetration_peak_m', '{:.2e}')} m",
+        *([f"placing        touch-down true {f('touchdown_true_s', '{:.4f}')} s, felt {f('touchdown_detected_s', '{:.4f}')} s; "
+           f"release drop {f('release_drop_m', '{:.4f}')} m; floor impact {f('place_impact_n')} N "
+           f"({f('place_impact_ratio')} x weight); peak grip {f('place_grip_peak_n')} N "
+           f"({f('place_grip_ratio')} x f_n,max)"] if metrics.get("placed") is not None else []),
         f"time           sim {f('sim_time_s')} s, wall {f('wall_time_s')} s, real-time factor {f('real_time_factor')}",
     ]
     return "\n".join(lines)
@@ -157,7 +166,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             config=args.config, save_config_to=args.save_config, product=args.product,
             product_file=args.product_file, gamma=args.gamma, kp=args.kp, kd=args.kd, fn_init=args.fn_init,
             constant_force=args.constant_force, excite=True if args.excite else None,
-            load_phase=False if args.no_load_phase else None, thesis=args.thesis, mu_static=args.mu_static,
+            load_phase=False if args.no_load_phase else None, place=False if args.no_place else None,
+            thesis=args.thesis, mu_static=args.mu_static,
             mu_kinetic=args.mu_kinetic, dt=args.dt, ground_truth=True if args.ground_truth else None,
             progress=progress,
         )

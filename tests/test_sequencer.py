@@ -1,5 +1,7 @@
 """The pick sequence (sdh_control.sequencer) on its own: synthetic measurements and a scripted
-controller, so every phase rule is checked against its definition in SequenceConfig.
+controller, so every phase rule is checked against its definition in SequenceConfig. These run
+without placing (``place=False``: the pick ends with the hold); the placing phases:
+tests/test_placing.py.
 
 The scripted controller reports both pads touching when the measurement says so, and a
 filtered slip chosen by the test; the sequence's decisions (phase starts, tugs, loss, close
@@ -79,12 +81,12 @@ def run(cfg: SequenceConfig, ctl=None, touch=lambda t: (t >= 0.25, t >= 0.25), t
 
 @pytest.fixture(scope="module")
 def default_run():
-    return run(SequenceConfig())
+    return run(SequenceConfig(place=False))
 
 
 def test_phases_in_order_with_their_durations(default_run):
     seq, ticks, times = default_run
-    cfg = SequenceConfig()
+    cfg = SequenceConfig(place=False)
     assert ticks[-1].status is Status.DONE and ticks[-1].output is None and seq.phase is Phase.HOLD
     order = [p.value for p in dict.fromkeys(t.phase for t in ticks)]
     assert order == ["settle", "close", "squeeze", "load", "transport", "hold"]
@@ -110,7 +112,7 @@ def test_phases_in_order_with_their_durations(default_run):
 
 def test_modes_and_controller_arguments(default_run):
     seq, ticks, times = default_run
-    cfg, st = SequenceConfig(), seq.phase_starts
+    cfg, st = SequenceConfig(place=False), seq.phase_starts
     mode = {"settle": ControllerMode.HOLD_OPEN, "close": ControllerMode.CLOSE, "squeeze": ControllerMode.SQUEEZE,
             "load": ControllerMode.LOAD, "transport": ControllerMode.MOVE, "hold": ControllerMode.MOVE}
     assert all(t.mode is mode[t.phase.value] for t in ticks)
@@ -129,7 +131,7 @@ def test_modes_and_controller_arguments(default_run):
 
 def test_setpoints_equal_the_trajectory(default_run):
     seq, ticks, times = default_run
-    cfg, st = SequenceConfig(), seq.phase_starts
+    cfg, st = SequenceConfig(place=False), seq.phase_starts
     tug = Shake(PALM, (0.0, 1.0), cfg.load_tug_accel_m_s2, cfg.load_tug_period_s, 1, st["load"])
     path = PickAndPlacePath(x0=PALM[0], z0=PALM[1] + cfg.load_lift_m, t0=st["transport"])
     n = {"rest": 0, "tug": 0, "path": 0}
@@ -154,7 +156,7 @@ def test_setpoints_equal_the_trajectory(default_run):
     (0.02, 2, 3),     # slid during the first two tugs only: a third one, then the lift
 ])
 def test_tug_repeat_rule(slip, sliding_tugs, tugs):
-    cfg = SequenceConfig()
+    cfg = SequenceConfig(place=False)
     load_at = 0.25 + cfg.squeeze_s  # squeeze from the touch at 0.25 s
     period = cfg.load_tug_period_s
     ctl = ScriptedController(slip=lambda t: slip if t < load_at + sliding_tugs * period - 0.01 else 0.0)
@@ -170,12 +172,12 @@ def test_tug_repeat_rule(slip, sliding_tugs, tugs):
 
 
 def test_no_load_phase_and_excitation():
-    seq, ticks, _ = run(SequenceConfig(load_phase=False, excite=True))
+    seq, ticks, _ = run(SequenceConfig(place=False, load_phase=False, excite=True))
     st = seq.phase_starts
     assert list(st) == ["settle", "close", "squeeze", "excite", "transport", "hold"] and seq.tugs == 0
     assert st["transport"] - st["excite"] == pytest.approx(0.8, abs=1e-12)  # 2 cycles of 0.4 s
     assert not any(c[3] for c in seq.controller.calls if len(c) > 2)  # no probing without the lift
-    seq, _, _ = run(SequenceConfig(load_tugs=0))
+    seq, _, _ = run(SequenceConfig(place=False, load_tugs=0))
     assert list(seq.phase_starts) == ["settle", "close", "squeeze", "load", "transport", "hold"] and seq.tugs == 0
 
 
@@ -183,7 +185,7 @@ def test_no_load_phase_and_excitation():
 def test_loss_window(gap_s, lost):
     """Finger 2's pads feel nothing from 1.0 s for ``gap_s``: lost once that lasts
     loss_window_s (20 ms), reported with the time the contact went."""
-    cfg = SequenceConfig()
+    cfg = SequenceConfig(place=False)
 
     def touch(t):
         return (t >= 0.25, t >= 0.25 and not (1.0 <= t < 1.0 + gap_s))
@@ -202,7 +204,7 @@ def test_loss_window(gap_s, lost):
 
 def test_no_loss_check_before_the_squeeze():
     """The hand is open and closing without contact for 0.15 s: no loss."""
-    seq, ticks, _ = run(SequenceConfig(), touch=lambda t: (t >= 0.25, t >= 0.25))
+    seq, ticks, _ = run(SequenceConfig(place=False), touch=lambda t: (t >= 0.25, t >= 0.25))
     assert ticks[-1].status is Status.DONE
 
 
@@ -210,7 +212,7 @@ def test_no_loss_check_before_the_squeeze():
 def test_close_timeout(grasps):
     """Never both pads (or no valid grasp): the pick ends once the close has lasted longer
     than close_timeout_s."""
-    cfg = SequenceConfig(close_timeout_s=0.5)
+    cfg = SequenceConfig(place=False, close_timeout_s=0.5)
     touch = (lambda t: (True, False)) if grasps else (lambda t: (True, True))
     seq, ticks, times = run(cfg, ScriptedController(grasps=grasps), touch=touch)
     assert ticks[-1].status is Status.NO_GRASP and ticks[-1].phase is Phase.CLOSE
@@ -221,7 +223,7 @@ def test_close_timeout(grasps):
 
 
 def test_external_position_reaches_the_controller():
-    seq = PickSequence(ScriptedController(), PALM, SequenceConfig(settle_s=0.001))
+    seq = PickSequence(ScriptedController(), PALM, SequenceConfig(place=False, settle_s=0.001))
     for k in range(3):
         seq.step(meas(k * DT))  # settle, close (both touch), squeeze
     seq.step(meas(3 * DT), external_position=(0.01, 0.2))

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from sdh_control.grasp import ForceBounds, force_bounds
+from sim.analysis.placing import place_metrics
 from sim.run.scenario import PHASES, RunResult
 
 __all__ = ["run_metrics", "item_bounds", "grasped_mask", "json_ready", "GRASPED_PHASES"]
@@ -121,9 +122,11 @@ def run_metrics(result: RunResult) -> dict[str, Any]:
             k: (dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v)
             for k, v in dataclasses.asdict(ctl).items()
         },
+        **place_metrics(result, cfg.product.evaluation_mass_kg * 9.81, bounds.fn_max_n),
         "scenario": {
             "load_phase": cfg.sequence.load_phase,
             "excite": cfg.sequence.excite,
+            "place": cfg.sequence.place,
             "ground_truth_estimate": cfg.ground_truth_estimate,
         },
     }

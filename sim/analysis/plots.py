@@ -36,6 +36,10 @@ PHASE_COLOURS = {
     "excite": "#f5d9e6",
     "transport": "#d8efef",
     "hold": "#ecebd5",
+    "lower": "#e4dcf2",
+    "release": "#f2dcdc",
+    "open": "#dcecf2",
+    "retreat": "#efefef",
 }
 
 

@@ -27,7 +27,7 @@ class Recorder:
         "slip_f_1", "slip_f_2", "palm_x", "palm_z", "item_x", "item_z", "est_x", "est_z",
         "pen_max", "tau_1", "tau_2", "tau_3", "tau_4", "kinetic",
         "q_1", "q_2", "q_3", "q_4", "mass_est",
-        "c1_x", "c1_z", "c1_fx", "c1_fz", "c2_x", "c2_z", "c2_fx", "c2_fz",
+        "c1_x", "c1_z", "c1_fx", "c1_fz", "c2_x", "c2_z", "c2_fx", "c2_fz", "floor_fn",
     )
 
     def __init__(self, n: int, n_spheres: int) -> None:
@@ -48,11 +48,12 @@ class Recorder:
     def add_tick(
         self, t: float, phase_index: int, out: ControlOutput, meas: Measurement, contacts: list[TrueContact],
         spheres: np.ndarray, centre: list[float], q: list[float], tau: list[float], penetration_m: float,
-        kinetic: float,
+        kinetic: float, floor_fn: float,
     ) -> None:
         """The row of one control tick: the controller's output, the measurement, and the
         simulator's truth (contacts, sphere centres, the gripped ``centre``); ``q`` and
-        ``tau`` as plain floats, ``kinetic`` the number of phalanges with kinetic friction."""
+        ``tau`` as plain floats, ``kinetic`` the number of phalanges with kinetic friction, ``floor_fn`` the normal force
+        between the item and the place box floor (truth) [N]."""
         cf = finger_contact_summary(contacts)
         est = out.estimate
         self.add(spheres, (
@@ -63,7 +64,7 @@ class Recorder:
             float(est.pose[0]) if est is not None else math.nan, float(est.pose[1]) if est is not None else math.nan,
             penetration_m, tau[0], tau[1], tau[2], tau[3], kinetic,
             q[2], q[3], q[4], q[5], out.mass_kg,
-            *cf[0], *cf[1],
+            *cf[0], *cf[1], floor_fn,
         ))
 
     def result(self, radii_m: np.ndarray) -> dict[str, np.ndarray]:

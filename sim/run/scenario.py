@@ -1,7 +1,7 @@
 """The pick-and-place scenario: the simulator's loop around the library's pick sequence.
 
-The phases (settle, close, squeeze, load, [excite], transport, hold; thesis 5-6, 6; SPEC
-section 7) are :class:`sdh_control.sequencer.PickSequence`'s, as a real SDH driver would run
+The phases (settle, close, squeeze, load, [excite], transport, then lower, release, open,
+retreat, or hold without placing; thesis 5-6, 6, 7-2; SPEC section 7) are :class:`sdh_control.sequencer.PickSequence`'s, as a real SDH driver would run
 them; each phase's start time is in the result. This module adds what only a simulator has:
 
 - the world: the item comes to rest in the pick box, and the palm is placed at the library's
@@ -15,7 +15,10 @@ them; each phase's start time is in the result. This module adds what only a sim
 - monitoring (:mod:`sim.run.monitor`): a diverging simulation (NaN, penetration beyond half the
   radius) is stopped and reported as diverged; besides the sequence's own loss detection (a
   finger without pad contact for ``loss_window_s``), the item below the fingertips (ground
-  truth) counts as lost, reported at once with its time;
+  truth) counts as lost, reported at once with its time (until the release lets it go);
+- the placing's truth: the normal force between the item and the place box floor (pybullet's
+  contact points between the item's bodies and that box body's floor link, 0), recorded
+  every tick as ``floor_fn``, never passed to the controller;
 - the time series (:mod:`sim.run.recorder`).
 
 With ``ScenarioConfig.ground_truth_estimate`` the simulator's true centre of the gripped sphere
@@ -31,7 +34,7 @@ import numpy as np
 
 from sdh_control.grasp_controller import GraspController
 from sdh_control.model import HandModel
-from sdh_control.sequencer import PHASES, Phase, PickSequence, Status, grasp_pose
+from sdh_control.sequencer import PHASES, PLACING_PHASES, Phase, PickSequence, Status, grasp_pose
 from sim.physics.builders import Item, build_product, rest_centre_height
 from sim.config.scenario_config import ScenarioConfig
 from sim.physics.friction import FrictionSwitch
@@ -45,11 +48,20 @@ __all__ = ["RunResult", "run_scenario", "PHASES"]
 
 _OPENING_RAD = 0.25  # how far open the approach leaves the fingers [rad]
 PHASE_SETTLE, PHASE_CLOSE, PHASE_HOLD = Phase.SETTLE, Phase.CLOSE, Phase.HOLD
+#: phases in which the item counts as held to the place location
+_AT_PLACE = frozenset((PHASE_HOLD, *(Phase(p) for p in PLACING_PHASES)))
+#: phases from which the hand lets the item go (no truth-based loss check)
+_LET_GO = frozenset((Phase.RELEASE, Phase.OPEN, Phase.RETREAT))
 
 
 @dataclass(frozen=True)
 class RunResult:
-    """The outcome of one run: scalars and time series (see :mod:`sim.analysis.metrics`)."""
+    """The outcome of one run: scalars and time series (see :mod:`sim.analysis.metrics`).
+
+    ``touchdown_detected_s``: when the sequence felt the touch-down (None without one);
+    ``place_reason``: why the placing ended without a release (``Status.NOT_PLACED``);
+    ``place_box``: the place box's inner x range and floor height (x_min, x_max, floor_z) [m].
+    """
 
     config: ScenarioConfig
     held: bool
@@ -64,6 +76,9 @@ class RunResult:
     steps: int
     reanchors: int = 0
     stage_times_s: dict[str, float] = field(default_factory=dict)
+    touchdown_detected_s: float | None = None
+    place_reason: str | None = None
+    place_box: tuple[float, float, float] | None = None
 
 
 def run_scenario(
@@ -118,6 +133,9 @@ def _run(
                 / config.dt_s / config.record_every) + 16
     radii = np.array([r for b in item.bodies for r in b.radii_m])
     rec = Recorder(n_est, len(radii))
+    place_box_id = world.static_body_ids[1]
+    item_ids = frozenset(item.body_ids)
+    place_reason = None
     step = 0
     clock = time.perf_counter if time_stages else float  # float() is 0.0: the cheapest no-op clock
     stages = dict.fromkeys(("sense", "friction", "control", "actuate", "step", "monitor", "record"), 0.0)
@@ -142,6 +160,9 @@ def _run(
         status = tick.status
         if status is Status.DONE:
             break
+        if status is Status.NOT_PLACED:
+            place_reason = tick.reason
+            break
         if status is Status.NO_GRASP:
             lost_at, lost_reason = tick.lost_at_s, tick.reason
             break
@@ -163,14 +184,16 @@ def _run(
         if status is Status.LOST:
             lost_at, lost_reason = tick.lost_at_s, tick.reason
             break
-        if sequence.phase is not PHASE_SETTLE and sequence.phase is not PHASE_CLOSE and monitor.dropped(centre, ql):
+        if (sequence.phase is not PHASE_SETTLE and sequence.phase is not PHASE_CLOSE and tick.phase not in _LET_GO
+                and monitor.dropped(centre, ql)):
             lost_at, lost_reason = t, LOST_BELOW_FINGERTIPS
             break
         c5 = clock()
         stages["monitor"] += c5 - c4
         if step % config.record_every == 0:
+            floor_fn = sum(c.normal_force_n for c in world.contacts(place_box_id) if c.link_a == 0 and c.body_b in item_ids)
             rec.add_tick(t, PHASES.index(tick.phase.value), out, meas, contacts, spheres, centre, ql, tl, pen,
-                         float(sum(friction.kinetic.values())))
+                         float(sum(friction.kinetic.values())), floor_fn)
         c6 = clock()
         world.step()
         c7 = clock()
@@ -180,10 +203,14 @@ def _run(
         if progress is not None and step % 1000 == 0:
             progress(world.time_s)
     diverged = diverged_reason is not None
-    held = (not diverged) and lost_at is None and sequence.phase is PHASE_HOLD
+    held = (not diverged) and lost_at is None and sequence.phase in _AT_PLACE
+    box = world.boxes[1]
+    td = sequence.touchdown
     return RunResult(
         config=config, held=held, lost_at_s=lost_at, lost_reason=lost_reason, diverged=diverged,
         diverged_reason=diverged_reason, phases=sequence.phase_starts, series=rec.result(radii),
         sim_time_s=world.time_s, wall_time_s=time.perf_counter() - wall0, steps=step,
         reanchors=sequence.controller.reanchors, stage_times_s=stages if time_stages else {},
+        touchdown_detected_s=None if td is None else td.detected_s, place_reason=place_reason,
+        place_box=(box.centre_x_m - 0.5 * box.length_m, box.centre_x_m + 0.5 * box.length_m, box.floor_z_m),
     )

@@ -1,0 +1,125 @@
+"""Placing the item (thesis 7-2, "Placement"): the touch-down detector and the lowest safe palm
+height.
+
+The item's height below the palm is not known in advance, so after the transport the arm
+lowers the palm until the hand feels the item touch the floor of the place box, stops, lowers
+the grip force and opens (:mod:`sdh_control.sequencer` runs those phases). The touch-down is
+detected from what the hand measures only (joints and pads), never from the item's size or
+mass:
+
+- the object estimate (:class:`~sdh_control.estimation.ObjectEstimator`: joints and the pads'
+  COPs) moves with the palm while the item hangs in the fingers; once the floor holds the
+  item up, the palm goes on down and the estimate rises *relative to the palm* (slowly for a
+  soft item, which first sinks into the floor);
+- the pads' COPs on both fingers start moving the same way at once within a few milliseconds
+  of the touch-down (measured: docs/results.md, "Placing"), while during the steady lowering
+  the item sits still on them (or, swinging, makes them move slowly);
+- :class:`TouchdownDetector` watches the step in the common part of both fingers' filtered
+  slip (the fast signal) and, as a fallback, the relative height rising by a fixed amount
+  since the steady lowering began.
+
+:func:`lowest_palm_z` is the lowest palm height at which no fingertip comes closer than a
+clearance to the box floor: the lowering ends there, without a touch-down, when the item
+hangs lower than it is allowed to go (or is too small to touch the floor before the fingers).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sdh_control.model import FingerGeometry
+
+__all__ = ["fingertip_drop", "lowest_palm_z", "TouchdownDetector"]
+
+
+def fingertip_drop(geometry: FingerGeometry, q_fingers: np.ndarray) -> float:
+    """How far the lowest fingertip corner hangs below the palm frame [m], for the finger
+    angles ``q_fingers`` (``FINGER_JOINTS`` order, [rad]; positive closes): the proximal joint
+    ``b`` below the palm, the proximal phalanx ``c`` at the proximal angle from the vertical,
+    the distal ``l2`` at the sum of both angles, the phalanx's half thickness ``e`` at its
+    tip corners."""
+    g = geometry
+    drop = -math.inf
+    for j in (0, 2):
+        th_p, th_d = float(q_fingers[j]), float(q_fingers[j + 1])
+        tip = g.b + g.c * math.cos(th_p) + g.l2 * math.cos(th_p + th_d) + g.e * abs(math.sin(th_p + th_d))
+        drop = max(drop, tip)
+    return drop
+
+
+def lowest_palm_z(geometry: FingerGeometry, q_fingers: np.ndarray, floor_z_m: float, clearance_m: float) -> float:
+    """The lowest palm height [m] at which every fingertip stays ``clearance_m`` above a floor
+    at ``floor_z_m`` (world z) with the fingers at ``q_fingers`` [rad]."""
+    return float(floor_z_m) + float(clearance_m) + fingertip_drop(geometry, q_fingers)
+
+
+@dataclass
+class TouchdownDetector:
+    """Touch-down of the held item on a floor, from the pads' slip and the object estimate.
+
+    Parameters
+    ----------
+    slip_m_s: the common part of the two fingers' filtered COP rates (the slip signal,
+        :class:`~sdh_control.tactile.SlipFilter`), ``c = (eta_1,f + eta_2,f) / 2``, changed by
+        more than this [m/s] over the last ``window_s`` [s] ...
+    hold_s: ... on consecutive samples for this long [s]. While the palm lowers at a constant
+        speed the item sits still on the pads; when the floor stops it, both pads slide along
+        it the same way within a few milliseconds (a step in ``c``). An item turning in the
+        grip moves the two COPs in opposite directions, which cancel in ``c``, and a swinging
+        item (the pendulum) makes ``c`` oscillate slowly (its period is hundreds of ms), so
+        the change over ``window_s`` stays small;
+    rise_m: or the estimated item has risen this much relative to the palm since the steady
+        lowering began [m] (the fallback for an item that the fingers hold without the pads
+        sliding).
+
+    Call :meth:`update` once per control tick while the palm lowers; ``steady`` says whether
+    the lowering has reached its constant speed (before, during the acceleration's
+    transient, nothing is detected and the references follow the signals).
+    """
+
+    slip_m_s: float = 0.003
+    window_s: float = 0.01
+    hold_s: float = 0.002
+    rise_m: float = 0.001
+    detected_s: float | None = None
+    reason: str | None = None
+    _ref_z: float | None = None
+    _since: float | None = None
+    _history: deque = field(default_factory=deque)  # (t, c) of the last window_s
+
+    def update(self, t: float, slip_m_s: tuple[float, float], rel_z_m: float, steady: bool) -> bool:
+        """Feed one sample at ``t`` [s]: each finger's filtered slip [m/s] and the estimated
+        object height above the palm ``rel_z_m`` [m] (NaN without an estimate). Returns True
+        from the tick the touch-down is detected on (``detected_s``, ``reason``)."""
+        if self.detected_s is not None:
+            return True
+        hist = self._history
+        if not steady:
+            self._ref_z = rel_z_m if math.isfinite(rel_z_m) else None
+            self._since = None
+            hist.clear()
+            return False
+        c = 0.5 * (float(slip_m_s[0]) + float(slip_m_s[1]))
+        hist.append((t, c))
+        while len(hist) > 1 and t - hist[1][0] >= self.window_s - 1e-12:
+            hist.popleft()
+        t0, c0 = hist[0]
+        if t - t0 >= self.window_s - 1e-12 and abs(c - c0) > self.slip_m_s:
+            if self._since is None:
+                self._since = t
+            if t - self._since >= self.hold_s - 1e-12:
+                self.detected_s, self.reason = t, "both pads slid along the item together"
+                return True
+        else:
+            self._since = None
+        if math.isfinite(rel_z_m):
+            if self._ref_z is None:
+                self._ref_z = rel_z_m
+            elif rel_z_m - self._ref_z > self.rise_m:
+                self.detected_s, self.reason = t, "the item rose relative to the palm"
+                return True
+        return False

@@ -1,0 +1,103 @@
+"""The parameters of the pick's phases (:class:`SequenceConfig`), run by
+:class:`sdh_control.sequencer.PickSequence` (which re-exports it)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sdh_control.validation import require_positive
+
+__all__ = ["SequenceConfig"]
+
+
+@dataclass(frozen=True)
+class SequenceConfig:
+    """Parameters of the pick's phases (units in the names).
+
+    Attributes
+    ----------
+    settle_s: wait with the hand open before closing [s].
+    close_timeout_s: the fingers closing without both pads feeling the item this long ends the
+        pick [s].
+    squeeze_s: duration of the squeeze; the reference ramps over its first half [s].
+    load_phase: lift the item slowly before transport (not in the thesis; the "load" phase of
+        Romano et al. 2011).
+    load_lift_m, load_speed_m_s: height [m] and speed [m/s] of that lift.
+    load_hold_s: pause at the top of the lift [s].
+    load_tugs, load_tug_accel_m_s2, load_tug_period_s, load_tug_slip_m: before the lift, tug the
+        item straight up and back (one cycle of the excitation pattern: zero net motion; peak
+        acceleration [m/s^2], period [s]) while probing, and again as long as the pads slid
+        more than ``load_tug_slip_m`` [m] along the item during the last tug (it did not
+        follow), at most ``load_tugs`` times. The pads slide back on the way down, so the
+        probing adaptation stays on the pads. 0 switches it off. Measured (docs/results.md):
+        without tugs the 1 kg ball is lost at lift-off; with them every ball is held.
+    excite: shake before transport (thesis 6-4).
+    hold_s: hold at the place location [s] (without ``place``).
+    loss_window_s: a finger without pad contact this long means the item is lost [s].
+    place: after the transport, lower the item onto the place box floor, release it and
+        retreat (thesis 7-2, "Placement"; phases lower, release, open, retreat) instead of
+        holding it there for ``hold_s``.
+    place_floor_z_m: the place box floor's height in the world [m] (the cell's layout, not the
+        item's: the lowering stops without a touch-down where the fingertips would come
+        ``place_clearance_m`` [m] close to it, :func:`sdh_control.placing.lowest_palm_z`).
+    lower_speed_m_s, lower_accel_m_s2: the lowering's speed [m/s] and acceleration [m/s^2].
+        The computed torque's damping presses the stopped item onto the floor with about
+        ``m Kd v`` until the palm stops: 20 mm/s keeps that at one weight with Kd = 500.
+    touchdown_slip_m_s, touchdown_window_s, touchdown_hold_s, touchdown_rise_m: the
+        touch-down detector (:class:`sdh_control.placing.TouchdownDetector`): the common part
+        of both fingers' filtered slip, ``(eta_1,f + eta_2,f) / 2``, changed by more than
+        ``touchdown_slip_m_s`` [m/s] over ``touchdown_window_s`` [s], for
+        ``touchdown_hold_s`` [s]; or the estimated item risen by ``touchdown_rise_m`` [m]
+        relative to the palm since the steady lowering began.
+    release_s: after the touch-down the palm stops and the grip force reference ramps
+        linearly to zero over this time [s].
+    open_rad, open_speed_rad_s: then the fingers open by this angle [rad] at this speed
+        [rad/s] (joint space) ...
+    retreat_m, retreat_speed_m_s: ... and the palm moves straight up by ``retreat_m`` [m] at
+        ``retreat_speed_m_s`` [m/s]; then ``Status.DONE``.
+    """
+
+    settle_s: float = 0.1
+    close_timeout_s: float = 1.5
+    squeeze_s: float = 0.3
+    load_phase: bool = True
+    load_lift_m: float = 0.02
+    load_speed_m_s: float = 0.05
+    load_hold_s: float = 0.1
+    load_tugs: int = 6
+    load_tug_accel_m_s2: float = 1.5
+    load_tug_period_s: float = 0.4
+    load_tug_slip_m: float = 0.004
+    excite: bool = False
+    hold_s: float = 0.5
+    loss_window_s: float = 0.02
+    place: bool = True
+    place_floor_z_m: float = 0.0
+    place_clearance_m: float = 0.002
+    lower_speed_m_s: float = 0.02
+    lower_accel_m_s2: float = 0.5
+    touchdown_slip_m_s: float = 0.003
+    touchdown_window_s: float = 0.01
+    touchdown_hold_s: float = 0.002
+    touchdown_rise_m: float = 0.001
+    release_s: float = 0.2
+    open_rad: float = 0.3
+    open_speed_rad_s: float = 1.0
+    retreat_m: float = 0.05
+    retreat_speed_m_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("settle_s", "close_timeout_s", "squeeze_s", "load_lift_m", "load_speed_m_s", "load_hold_s",
+                     "load_tug_accel_m_s2", "load_tug_period_s", "load_tug_slip_m", "hold_s", "loss_window_s",
+                     "place_clearance_m", "lower_speed_m_s", "lower_accel_m_s2", "touchdown_slip_m_s", "touchdown_window_s",
+                     "touchdown_hold_s", "touchdown_rise_m", "release_s", "open_rad", "open_speed_rad_s", "retreat_m",
+                     "retreat_speed_m_s"):
+            require_positive(getattr(self, name), name)
+        if not math.isfinite(self.place_floor_z_m):
+            raise ValueError(f"place_floor_z_m must be finite, got {self.place_floor_z_m!r}")
+        for name in ("load_phase", "excite", "place"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if not (isinstance(self.load_tugs, int) and not isinstance(self.load_tugs, bool) and self.load_tugs >= 0):
+            raise ValueError(f"load_tugs must be a non-negative integer, got {self.load_tugs!r}")

@@ -1,0 +1,207 @@
+"""The placing phases (lower, release, open, retreat) on their own: the touch-down detector and
+the lowest safe palm height (sdh_control.placing) against their definitions, and the
+sequencer's placing phases with synthetic measurements and a scripted controller (the style of
+tests/test_sequencer.py)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sdh_control.grasp_controller import ControllerMode, ControlOutput
+from sdh_control.model import HandModel
+from sdh_control.pick_path import PickAndPlacePath
+from sdh_control.placing import TouchdownDetector, fingertip_drop, lowest_palm_z
+from sdh_control.profiles import synchronised_segment
+from sdh_control.sequencer import PickSequence, SequenceConfig, Status
+
+from tests.test_sequencer import DT, PALM, ScriptedController, meas
+
+MODEL = HandModel()
+GEOM = MODEL.geometry()
+
+
+# ------------------------------------------------------------------ the detector
+def _feed(det: TouchdownDetector, slip, rel_z=lambda t: -0.2, t_end=2.0, steady=lambda t: t >= 0.1):
+    for k in range(int(t_end / DT)):
+        t = k * DT
+        if det.update(t, slip(t), rel_z(t), steady(t)):
+            return t
+    return None
+
+
+def test_a_common_slip_step_is_detected_after_hold_s():
+    """Both pads' slip steps to 5 mm/s at 1.0 s (above the 3 mm/s change): detected hold_s
+    later, to one period."""
+    det = TouchdownDetector()
+    t = _feed(det, lambda t: (0.005, 0.005) if t >= 1.0 else (0.0, 0.0))
+    assert t == pytest.approx(1.0 + det.hold_s, abs=DT * 1.01) and det.detected_s == t
+    assert "slid" in det.reason
+
+
+@pytest.mark.parametrize("slip", [
+    lambda t: (0.01, -0.01) if t >= 1.0 else (0.0, 0.0),  # the item turns: opposite COP motions cancel
+    # a swing: 5 mm/s common slip, period 0.6 s -> at most 5e-3 * 2 pi / 0.6 * 10 ms = 0.52 mm/s in a window
+    lambda t: (0.005 * math.sin(2 * math.pi * t / 0.6),) * 2,
+    lambda t: (0.0029, 0.0029) if t >= 1.0 else (0.0, 0.0),  # a step below the threshold
+])
+def test_no_touchdown_from_turning_swinging_or_small_slip(slip):
+    assert _feed(TouchdownDetector(), slip) is None
+
+
+def test_nothing_is_detected_before_the_steady_lowering():
+    """Slip steps at 0.5 s but the lowering is steady only from 1.5 s: the window refills from
+    then, and a constant slip is no change."""
+    det = TouchdownDetector()
+    assert _feed(det, lambda t: (0.02, 0.02) if t >= 0.5 else (0.0, 0.0), steady=lambda t: t >= 1.5) is None
+
+
+def test_the_rise_fallback():
+    """No slip; the estimate rises at 20 mm/s relative to the palm from 1.0 s: detected once
+    it has risen rise_m (1 mm) above where the steady lowering began, i.e. after 50 ms."""
+    det = TouchdownDetector()
+    t = _feed(det, lambda t: (0.0, 0.0), rel_z=lambda t: -0.2 + 0.02 * max(0.0, t - 1.0))
+    assert t == pytest.approx(1.0 + det.rise_m / 0.02, abs=1.01 * DT) and "rose" in det.reason
+
+
+# ------------------------------------------------------------------ the lowest palm height
+@pytest.mark.parametrize("q", [(0.3, -0.3, 0.3, -0.3), (0.2, -0.1, 0.35, -0.5), (0.0, 0.0, 0.1, 0.2)])
+def test_fingertip_drop_against_the_model(q):
+    """The pad face's end at the fingertip (the distal pad frame moved along its y axis to the
+    phalanx end) lies within the computed drop, and no more than 2 e sin below it (the other
+    corner); with the distal phalanges vertical the drop is b + c cos(theta) + l2."""
+    qv = np.array([0.0, 0.5, *q])
+    MODEL.update(qv)
+    drop = fingertip_drop(GEOM, np.array(q))
+    for f, (j, pad) in enumerate(((0, "f1_distal_pad"), (2, "f2_distal_pad"))):
+        m = MODEL.placement(pad)
+        tip = m.translation + (GEOM.l2 - GEOM.distal_pad_start) * m.rotation[:, 1]
+        below = 0.5 - tip[2]
+        slack = 2 * GEOM.e * abs(math.sin(q[j] + q[j + 1]))
+        assert below <= drop + 1e-9
+        assert below >= fingertip_drop(GEOM, np.array(q[j:j + 2] * 2)) - slack - 1e-9
+    th = 0.3
+    assert fingertip_drop(GEOM, np.array([th, -th, th, -th])) == pytest.approx(GEOM.b + GEOM.c * math.cos(th) + GEOM.l2, abs=1e-12)
+    assert lowest_palm_z(GEOM, np.array(q), 0.1, 0.002) == pytest.approx(0.102 + drop, abs=1e-12)
+
+
+# ------------------------------------------------------------------ the placing phases
+class PlacingController(ScriptedController):
+    """The scripted controller with the placing modes; ``place_slip(t)`` the two fingers'
+    filtered slip while placing."""
+
+    def __init__(self, place_slip=lambda t: (0.0, 0.0)) -> None:
+        super().__init__()
+        self.model = MODEL
+        self.fn_ref_n = 4.0
+        self.place_slip = place_slip
+
+    def place(self, m, setpoint, fn_ref_n):
+        self.calls.append((ControllerMode.PLACE, m.time_s, fn_ref_n, setpoint))
+        return ControlOutput(np.zeros(4), fn_ref_n, (0.0, 0.0), self.place_slip(m.time_s), 0.25, None, None, math.nan, False)
+
+    def open(self, m, speed_rad_s, opening_rad):
+        self.calls.append((ControllerMode.OPEN, m.time_s, speed_rad_s, opening_rad))
+        return self._out(m.time_s)
+
+
+def run_place(cfg: SequenceConfig, ctl: PlacingController, touch=lambda t: (t >= 0.25, t >= 0.25), t_max=12.0):
+    seq = PickSequence(ctl, PALM, cfg)
+    ticks, times = [], []
+    for k in range(int(t_max / DT)):
+        t = k * DT
+        tick = seq.step(meas(t, touch(t)))
+        ticks.append(tick)
+        times.append(t)
+        if tick.status is not Status.RUNNING:
+            break
+    return seq, ticks, np.array(times)
+
+
+T_TOUCH = 5.0  # the synthetic touch-down: a common slip of 5 mm/s from then on
+
+
+@pytest.fixture(scope="module")
+def placed_run():
+    ctl = PlacingController(place_slip=lambda t: (0.005, 0.005) if t >= T_TOUCH else (0.0, 0.0))
+    seq, ticks, times = run_place(SequenceConfig(), ctl)
+    return seq, ticks, times
+
+
+def test_placing_phases_in_order(placed_run):
+    seq, ticks, times = placed_run
+    cfg, st = SequenceConfig(), seq.phase_starts
+    assert ticks[-1].status is Status.DONE
+    order = [p.value for p in dict.fromkeys(t.phase for t in ticks)]
+    assert order == ["settle", "close", "squeeze", "load", "transport", "lower", "release", "open", "retreat"]
+    assert list(st) == order and list(st.values()) == sorted(st.values())
+    assert st["lower"] - st["transport"] == pytest.approx(PickAndPlacePath().duration, abs=DT)
+    assert seq.touchdown.detected_s == pytest.approx(T_TOUCH + cfg.touchdown_hold_s, abs=1.01 * DT)
+    assert st["release"] == seq.touchdown.detected_s
+    assert st["open"] - st["release"] == pytest.approx(cfg.release_s, abs=DT)
+    assert st["retreat"] - st["open"] == pytest.approx(cfg.open_rad / cfg.open_speed_rad_s, abs=1.5 * DT)
+    stop = ticks[int(np.searchsorted(times, st["release"])) + 1].setpoint[0]
+    up = synchronised_segment(stop, (stop[0], stop[1] + cfg.retreat_m), a_path=cfg.lower_accel_m_s2,
+                              v_path=cfg.retreat_speed_m_s)
+    assert times[-1] - st["retreat"] == pytest.approx(up.duration, abs=DT)
+
+
+def test_placing_setpoints_and_controller_calls(placed_run):
+    seq, ticks, times = placed_run
+    cfg, st = SequenceConfig(), seq.phase_starts
+    end = PickAndPlacePath(x0=PALM[0], z0=PALM[1] + cfg.load_lift_m).end_pos
+    down = synchronised_segment(end, (end[0], lowest_palm_z(GEOM, meas(0).q[2:], 0.0, cfg.place_clearance_m)),
+                                a_path=cfg.lower_accel_m_s2, v_path=cfg.lower_speed_m_s)
+    t_down = times[np.searchsorted(times, st["lower"])]  # the lowering starts on the first tick of its phase
+    stop = None
+    for tick, t in zip(ticks, times):
+        if st["lower"] <= t <= st["release"]:
+            np.testing.assert_allclose(np.array(tick.setpoint), np.array(down.sample_local(t - t_down)), atol=1e-12)
+            stop = tick.setpoint[0]
+        elif st["release"] < t < st["retreat"]:
+            assert tick.setpoint == (stop, (0.0, 0.0), (0.0, 0.0))  # stopped where the touch-down was felt
+    assert stop[1] < end[1] - 0.01 and ticks[-1].setpoint[0] == pytest.approx((stop[0], stop[1] + cfg.retreat_m), abs=1e-12)
+    calls = seq.controller.calls
+    place = [c for c in calls if c[0] is ControllerMode.PLACE]
+    opens = [c for c in calls if c[0] is ControllerMode.OPEN]
+    # a phase started on a tick shows from the next one (as the squeeze does)
+    assert [c[1] for c in place] == [t for t in times if st["lower"] <= t <= st["open"]]
+    assert [c[1] for c in opens] == [t for t in times[:-1] if t > st["open"]]
+    for c in place:  # the transport's reference while lowering, then a linear ramp to zero
+        expect = 4.0 if c[1] <= st["release"] else 4.0 * max(0.0, 1.0 - (c[1] - st["release"]) / cfg.release_s)
+        assert c[2] == pytest.approx(expect, abs=1e-12)
+    assert all(c[2:] == (cfg.open_speed_rad_s, cfg.open_rad) for c in opens)
+
+
+def test_no_loss_check_once_released():
+    """The pads feel nothing from the middle of the release on: the placing still ends DONE."""
+    ctl = PlacingController(place_slip=lambda t: (0.005, 0.005) if t >= T_TOUCH else (0.0, 0.0))
+    t_gone = T_TOUCH + 0.1
+    seq, ticks, _ = run_place(SequenceConfig(), ctl, touch=lambda t: (0.25 <= t < t_gone,) * 2)
+    assert ticks[-1].status is Status.DONE and seq.phase_starts["release"] < t_gone
+
+
+def test_no_touchdown_stops_at_the_lowest_safe_height():
+    """No slip, no estimate: the palm goes down to where the fingertips are place_clearance_m
+    above the floor and the pick ends there, still holding the item (NOT_PLACED)."""
+    cfg = SequenceConfig()
+    seq, ticks, times = run_place(cfg, PlacingController())
+    last = ticks[-1]
+    assert last.status is Status.NOT_PLACED and seq.status is Status.NOT_PLACED
+    z_low = lowest_palm_z(GEOM, meas(0).q[2:], cfg.place_floor_z_m, cfg.place_clearance_m)
+    end = PickAndPlacePath(x0=PALM[0], z0=PALM[1] + cfg.load_lift_m).end_pos
+    down = synchronised_segment(end, (end[0], z_low), a_path=cfg.lower_accel_m_s2, v_path=cfg.lower_speed_m_s)
+    t_down = times[np.searchsorted(times, seq.phase_starts["lower"])]
+    assert times[-1] - t_down == pytest.approx(down.duration, abs=DT)
+    assert last.setpoint[0][1] == pytest.approx(z_low, abs=1e-12) and "lowest safe palm height" in last.reason
+    assert "release" not in seq.phase_starts and seq.touchdown.detected_s is None
+    # the tip then stands place_clearance_m above the floor
+    assert z_low - fingertip_drop(GEOM, meas(0).q[2:]) == pytest.approx(cfg.place_clearance_m, abs=1e-12)
+
+
+def test_placing_off_keeps_the_hold():
+    seq, ticks, _ = run_place(SequenceConfig(place=False), PlacingController())
+    assert ticks[-1].status is Status.DONE and list(seq.phase_starts)[-1] == "hold"
+    assert not any(c[0] in (ControllerMode.PLACE, ControllerMode.OPEN) for c in seq.controller.calls)
