@@ -83,7 +83,9 @@ def main() -> int:
     pose = grasp_pose(model.geometry(), RADIUS)
     palm = pose.palm_xz(CENTRE)  # where the arm's approach leaves the palm
     hw = StandInHardware(palm, pose.finger_angles(OPENING))
-    sequence = PickSequence(ctl, palm, SequenceConfig())
+    # the pick up to the hold above the place box (place=False); with the default placing the
+    # sequence goes on to lower, release, open and retreat (docs/library.md)
+    sequence = PickSequence(ctl, palm, SequenceConfig(place=False))
     try:
         meas = hw.read()
         last = None  # the last tick that ran the controller, and its measurement

@@ -14,8 +14,8 @@ mass:
 - the pads' COPs on both fingers start moving the same way at once within a few milliseconds
   of the touch-down (measured: docs/results.md, "Placing"), while during the steady lowering
   the item sits still on them (or, swinging, makes them move slowly);
-- :class:`TouchdownDetector` watches the step in the common part of both fingers' filtered
-  slip (the fast signal) and, as a fallback, the relative height rising by a fixed amount
+- :class:`TouchdownDetector` watches for a step in both fingers' filtered slip at once, the
+  same way (the fast signal) and, as a fallback, the relative height rising by a fixed amount
   since the steady lowering began.
 
 :func:`lowest_palm_z` is the lowest palm height at which no fingertip comes closer than a
@@ -63,15 +63,16 @@ class TouchdownDetector:
 
     Parameters
     ----------
-    slip_m_s: the common part of the two fingers' filtered COP rates (the slip signal,
-        :class:`~sdh_control.tactile.SlipFilter`), ``c = (eta_1,f + eta_2,f) / 2``, changed by
-        more than this [m/s] over the last ``window_s`` [s] ...
+    slip_m_s: each finger's filtered COP rate (the slip signal,
+        :class:`~sdh_control.tactile.SlipFilter`, ``eta_i,f``) changed by more than this [m/s]
+        over the last ``window_s`` [s], both in the same direction ...
     hold_s: ... on consecutive samples for this long [s]. While the palm lowers at a constant
-        speed the item sits still on the pads; when the floor stops it, both pads slide along
-        it the same way within a few milliseconds (a step in ``c``). An item turning in the
-        grip moves the two COPs in opposite directions, which cancel in ``c``, and a swinging
-        item (the pendulum) makes ``c`` oscillate slowly (its period is hundreds of ms), so
-        the change over ``window_s`` stays small;
+        speed the item sits still on the pads; when the floor stops it, both pads start to
+        slide along it the same way within a few milliseconds (a step in both rates). An item
+        turning in the grip moves the two COPs in opposite directions, a swinging item (the
+        pendulum) makes the rates oscillate slowly (its period is hundreds of ms, so the
+        change over ``window_s`` stays small), and a hanging part tugging on one side makes
+        one pad slide alone;
     rise_m: or the estimated item has risen this much relative to the palm since the steady
         lowering began [m] (the fallback for an item that the fingers hold without the pads
         sliding).
@@ -89,7 +90,7 @@ class TouchdownDetector:
     reason: str | None = None
     _ref_z: float | None = None
     _since: float | None = None
-    _history: deque = field(default_factory=deque)  # (t, c) of the last window_s
+    _history: deque = field(default_factory=deque)  # (t, eta_1,f, eta_2,f) of the last window_s
 
     def update(self, t: float, slip_m_s: tuple[float, float], rel_z_m: float, steady: bool) -> bool:
         """Feed one sample at ``t`` [s]: each finger's filtered slip [m/s] and the estimated
@@ -103,12 +104,13 @@ class TouchdownDetector:
             self._since = None
             hist.clear()
             return False
-        c = 0.5 * (float(slip_m_s[0]) + float(slip_m_s[1]))
-        hist.append((t, c))
+        s1, s2 = float(slip_m_s[0]), float(slip_m_s[1])
+        hist.append((t, s1, s2))
         while len(hist) > 1 and t - hist[1][0] >= self.window_s - 1e-12:
             hist.popleft()
-        t0, c0 = hist[0]
-        if t - t0 >= self.window_s - 1e-12 and abs(c - c0) > self.slip_m_s:
+        t0, s1_0, s2_0 = hist[0]
+        d1, d2 = s1 - s1_0, s2 - s2_0
+        if t - t0 >= self.window_s - 1e-12 and d1 * d2 > 0.0 and min(abs(d1), abs(d2)) > self.slip_m_s:
             if self._since is None:
                 self._since = t
             if t - self._since >= self.hold_s - 1e-12:

@@ -45,9 +45,9 @@ class SequenceConfig:
         The computed torque's damping presses the stopped item onto the floor with about
         ``m Kd v`` until the palm stops: 20 mm/s keeps that at one weight with Kd = 500.
     touchdown_slip_m_s, touchdown_window_s, touchdown_hold_s, touchdown_rise_m: the
-        touch-down detector (:class:`sdh_control.placing.TouchdownDetector`): the common part
-        of both fingers' filtered slip, ``(eta_1,f + eta_2,f) / 2``, changed by more than
-        ``touchdown_slip_m_s`` [m/s] over ``touchdown_window_s`` [s], for
+        touch-down detector (:class:`sdh_control.placing.TouchdownDetector`): each finger's
+        filtered slip ``eta_i,f`` changed the same way by more than ``touchdown_slip_m_s``
+        [m/s] over ``touchdown_window_s`` [s], for
         ``touchdown_hold_s`` [s]; or the estimated item risen by ``touchdown_rise_m`` [m]
         relative to the palm since the steady lowering began.
     release_s: after the touch-down the palm stops and the grip force reference ramps

@@ -134,3 +134,15 @@ def test_nan_series_become_none(short_run):
     assert m["fn_ref_peak_n"] == run_metrics(short_run)["fn_ref_peak_n"]  # untouched series stay
     assert not any(isinstance(v, float) and not math.isfinite(v) for v in m.values())
     json.dumps(m, allow_nan=False)
+
+
+def test_place_keys_of_a_lost_run(short_run):
+    """Every placing metric is reported; a run lost before the place box is not placed, with
+    the reason, and has no touch-down (the item never reached the place box floor)."""
+    from sim.analysis.placing import PLACE_KEYS
+
+    m = run_metrics(short_run)
+    assert set(PLACE_KEYS) <= set(m) and m["scenario"]["place"] is True
+    assert m["placed"] is False and m["place_reason"] == "the item was lost"
+    assert m["touchdown_true_s"] is None and m["touchdown_detected_s"] is None and m["release_drop_m"] is None
+    assert np.all(short_run.series["floor_fn"] == 0.0)

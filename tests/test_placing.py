@@ -46,6 +46,7 @@ def test_a_common_slip_step_is_detected_after_hold_s():
     # a swing: 5 mm/s common slip, period 0.6 s -> at most 5e-3 * 2 pi / 0.6 * 10 ms = 0.52 mm/s in a window
     lambda t: (0.005 * math.sin(2 * math.pi * t / 0.6),) * 2,
     lambda t: (0.0029, 0.0029) if t >= 1.0 else (0.0, 0.0),  # a step below the threshold
+    lambda t: (-0.012, 0.005) if t >= 1.0 else (0.0, 0.005),  # one pad slides alone (a hanging part tugs)
 ])
 def test_no_touchdown_from_turning_swinging_or_small_slip(slip):
     assert _feed(TouchdownDetector(), slip) is None
@@ -205,3 +206,41 @@ def test_placing_off_keeps_the_hold():
     seq, ticks, _ = run_place(SequenceConfig(place=False), PlacingController())
     assert ticks[-1].status is Status.DONE and list(seq.phase_starts)[-1] == "hold"
     assert not any(c[0] in (ControllerMode.PLACE, ControllerMode.OPEN) for c in seq.controller.calls)
+
+
+# ------------------------------------------------------------------ the simulator (slow)
+def test_no_place_flag_and_sweep_name():
+    """``--no-place`` and the flat name ``place`` (sweep files) switch placing off."""
+    from sim.config.run_config import PARAMETERS, resolve
+    from sim.pick import build_parser, config_of
+
+    assert PARAMETERS["place"] == "bool"
+    assert config_of().sequence.place is True and config_of(place=False).sequence.place is False
+    assert resolve({"place": False}).sequence.place is False
+    assert build_parser().parse_args(["--no-place"]).no_place is True
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("product", ["nominal_ball", "pendulum"])
+def test_placing_in_the_simulator(product):
+    """The pick placed on the place box floor: the touch-down felt within 30 ms of the first
+    true contact, the item's lowest point falls at most 5 mm after the release, and for the
+    ball the floor's peak force stays within twice its weight and the item ends at rest in
+    the box, free of the fingers. The pendulum's gripped ball topples off its landed partner
+    once released (docs/results.md, "Placing"): its impact and rest are not asserted."""
+    from sim.analysis.metrics import run_metrics
+    from sim.analysis.placing import PLACE_KEYS
+    from sim.pick import run
+
+    m = run_metrics(run(product=product))
+    assert set(PLACE_KEYS) <= set(m) and m["held"]
+    assert m["touchdown_true_s"] is not None and 0.0 <= m["touchdown_delay_s"] <= 0.030
+    assert 0.0 <= m["release_drop_m"] <= 0.005
+    # the reference is held, then ramped down: only the stop at the touch-down adds a brief 7-8 % peak
+    assert m["place_grip_peak_n"] <= 1.15 * m["fn_measured_peak_n"]
+    if product == "nominal_ball":
+        assert m["placed"] is True and m["place_reason"] is None
+        assert m["place_impact_ratio"] <= 2.0
+    m_off = run_metrics(run(product=product, place=False))
+    assert m_off["placed"] is None and all(m_off[k] is None for k in PLACE_KEYS)
+    assert m_off["phases"]["hold"] > 0

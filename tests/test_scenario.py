@@ -31,14 +31,18 @@ ITEMS = [p for p in product_ids() if "net" not in p]  # every ball and the pendu
 NOT_HELD: dict[str, str] = {}  # every ball and the pendulum are held with the defaults
 
 
+#: these tests check the pick up to the hold above the place box (placing: tests/test_placing.py)
+HOLD = SequenceConfig(place=False)
+
+
 def _run(**controller) -> object:
-    return run_scenario(ScenarioConfig(product=NOMINAL, controller=ControllerConfig(**controller)))
+    return run_scenario(ScenarioConfig(product=NOMINAL, controller=ControllerConfig(**controller), sequence=HOLD))
 
 
 @pytest.fixture(scope="module")
 def nominal():
-    """The nominal ball with every default (the main command's run)."""
-    return run_scenario(ScenarioConfig(product=NOMINAL))
+    """The nominal ball with every default but the placing (the main command's run up to the hold)."""
+    return run_scenario(ScenarioConfig(product=NOMINAL, sequence=HOLD))
 
 
 @pytest.fixture(scope="module")
@@ -182,7 +186,7 @@ def test_defaults_hold_every_item(product_id, request):
     if product_id == "nominal_ball":
         r = request.getfixturevalue("nominal")
     else:
-        r = run_scenario(ScenarioConfig(product=get_product(product_id)))
+        r = run_scenario(ScenarioConfig(product=get_product(product_id), sequence=HOLD))
     assert not r.diverged, r.diverged_reason
     assert r.held, f"lost at {r.lost_at_s} s: {r.lost_reason}"
 
@@ -213,7 +217,7 @@ def test_same_inputs_same_outputs_short_run(weak):
 
 @pytest.mark.slow
 def test_same_inputs_same_outputs_full_pick(nominal):
-    _assert_same(nominal, run_scenario(ScenarioConfig(product=NOMINAL)))
+    _assert_same(nominal, run_scenario(ScenarioConfig(product=NOMINAL, sequence=HOLD)))
 
 
 def test_load_tugs_validation() -> None:

@@ -41,6 +41,7 @@ slip_cutoff_hz = 200     # below the 250 Hz Nyquist limit of dt 2 ms
 settle_s = 0.05
 squeeze_s = 0.1
 hold_s = 0.05
+place = false  # the pick up to a short hold: what these tests time (placing: tests/test_placing.py)
 [grid]
 kp = [100, 500]
 kd = [100, 500]
