@@ -92,6 +92,11 @@ class Item:
         """The body the fingers hold."""
         return self.bodies[0]
 
+    @property
+    def body_ids(self) -> tuple[int, ...]:
+        """The pybullet ids of the item's bodies."""
+        return tuple(b.body_id for b in self.bodies)
+
     def radius_of(self, body_id: int, link: int) -> float:
         """Sphere radius of a (body, link) of this item [m] (0 if it is not one); looked up
         once per (body, link), then remembered (the sensors ask for every contact every step)."""
