@@ -27,7 +27,9 @@ from sdh_control.config import ControllerConfig
 from sdh_control.grasp_controller import GraspController
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel
-from sdh_control.sequencer import PickSequence, SequenceConfig, Status, grasp_pose
+from sdh_control.grasp_pose import grasp_pose
+from sdh_control.sequence_config import SequenceConfig
+from sdh_control.sequencer import PickSequence, Status
 
 DT = 0.0005  # control period [s] (2 kHz)
 CENTRE = (0.0, 0.05)  # the item's centre (x, z) as a vision system would report it [m]

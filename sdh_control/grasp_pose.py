@@ -1,5 +1,4 @@
-"""Where the approach leaves the hand around a ball-like item: :func:`grasp_pose` (re-exported
-by :mod:`sdh_control.sequencer`)."""
+"""Where the approach leaves the hand around a ball-like item: :func:`grasp_pose`."""
 
 from __future__ import annotations
 

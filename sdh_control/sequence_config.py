@@ -1,5 +1,5 @@
 """The parameters of the pick's phases (:class:`SequenceConfig`), run by
-:class:`sdh_control.sequencer.PickSequence` (which re-exports it)."""
+:class:`sdh_control.sequencer.PickSequence`."""
 
 from __future__ import annotations
 

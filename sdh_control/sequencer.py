@@ -57,7 +57,6 @@ from typing import NamedTuple
 
 from sdh_control.extremum_seeking import plan_excitation
 from sdh_control.grasp_controller import ControlOutput, ControllerMode, GraspController
-from sdh_control.grasp_pose import GraspPose, grasp_pose
 from sdh_control.measurement import Measurement
 from sdh_control.placing import TouchdownDetector, lowest_palm_z
 from sdh_control.pick_path import PickAndPlacePath, Shake
@@ -66,7 +65,7 @@ from sdh_control.profiles import synchronised_segment
 from sdh_control.trajectory import Hold, PalmTrajectory
 from sdh_control.validation import require_positive
 
-__all__ = ["SequenceConfig", "Phase", "PHASES", "PLACING_PHASES", "Status", "SequenceTick", "PickSequence", "GraspPose", "grasp_pose"]
+__all__ = ["Phase", "PHASES", "PLACING_PHASES", "Status", "SequenceTick", "PickSequence"]
 
 
 class Phase(Enum):

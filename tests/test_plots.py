@@ -37,7 +37,7 @@ A, B = 0.02858, 0.098  # proximal joints at (-+A, -B) in the palm frame [m]
 def real_run():
     """A short real pick and place (fast closing, short squeeze and hold, sparse record)."""
     from sdh_control.config import ControllerConfig
-    from sdh_control.sequencer import SequenceConfig
+    from sdh_control.sequence_config import SequenceConfig
 
     cfg = ScenarioConfig(product=get_product("nominal_ball"), controller=ControllerConfig(close_speed_rad_s=2.0),
                          sequence=SequenceConfig(settle_s=0.02, squeeze_s=0.1, hold_s=0.05), record_every=20)

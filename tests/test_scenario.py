@@ -17,7 +17,7 @@ from sdh_control.grasp import force_bounds, internal_force_in_null_space
 from sdh_control.config import ControllerConfig
 from sdh_control.grasp_kinematics import grasp_kinematics
 from sdh_control.model import HandModel, PadPoint
-from sdh_control.sequencer import SequenceConfig
+from sdh_control.sequence_config import SequenceConfig
 from sim.analysis.metrics import run_metrics
 from sim.physics.products import get_product, product_ids
 from sim.config.scenario_config import ScenarioConfig

@@ -3,7 +3,7 @@ determinism, independence of worlds in one process, and input validation.
 
 The held-ball set-up used here and in tests/test_friction.py and tests/test_sensors.py:
 the palm placed so that both distal phalanges are vertical and touch the ball at its
-equator (as ``sdh_control.sequencer.grasp_pose`` does), 26.28 mm below the distal joints (the
+equator (as ``sdh_control.grasp_pose.grasp_pose`` does), 26.28 mm below the distal joints (the
 thesis' contact distance d), the ball in the air well above the pick box floor.
 """
 

@@ -26,7 +26,7 @@ to a JSONL file as soon as it finishes. Rerunning a sweep onto the same file res
 
 Parameters: every :class:`~sim.config.scenario_config.ScenarioConfig` field but ``product``, ``controller``
 and ``sequence`` (``dt_s``, ``mu_static``, ``presettle_s``, ...), every
-:class:`~sdh_control.sequencer.SequenceConfig` field (``load_phase``, ``excite``, ``hold_s``, ...), every
+:class:`~sdh_control.sequence_config.SequenceConfig` field (``load_phase``, ``excite``, ``hold_s``, ...), every
 :class:`~sdh_control.config.ControllerConfig` field but ``rate_hz`` (set from
 ``dt_s``) and ``nominal`` (``kp``, ``kd``, ``gamma``, ``fn_init_n``, ``constant_force_n``, ...),
 and ``product``, ``product_file``, ``thesis`` (the ``thesis`` preset), ``preset`` (a preset by name).

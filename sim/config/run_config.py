@@ -6,7 +6,7 @@ later ones winning:
 
 1. the defaults, one per parameter, in the configuration classes themselves
    (:class:`~sim.config.scenario_config.ScenarioConfig`, :class:`~sdh_control.config.ControllerConfig`,
-   :class:`~sdh_control.sequencer.SequenceConfig`);
+   :class:`~sdh_control.sequence_config.SequenceConfig`);
 2. a run file written by :func:`save_config` (``--config``), if any;
 3. named presets, data in ``sim/data/presets/<name>.toml`` (``thesis``: the thesis' settings);
 4. the values given explicitly, by their flat names (:data:`PARAMETERS`: ``kp``, ``gamma``,
@@ -40,7 +40,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from sdh_control.config import ControllerConfig
-from sdh_control.sequencer import SequenceConfig
+from sdh_control.sequence_config import SequenceConfig
 from sim.config.scenario_config import ScenarioConfig
 from sim.loader import shipped_files, ConfigError, build, coerce, field_hints, read_toml, suggest, to_table, write_toml
 from sim.physics.products import Product, get_product, load_inventory, load_product_file, product_from_mapping, product_to_mapping

@@ -7,7 +7,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from sdh_control.config import ControllerConfig
-from sdh_control.sequencer import SequenceConfig
+from sdh_control.sequence_config import SequenceConfig
 from sdh_control.validation import require_positive
 from sim.physics.friction import FrictionModel
 from sim.physics.products import Product
@@ -26,7 +26,7 @@ class ScenarioConfig:
     controller: the hand-side controller's parameters; it runs once per physics step, so its
         ``rate_hz`` must be ``1 / dt_s`` (checked here, never rewritten: build a run with
         :func:`sim.config.run_config.resolve` or change its step with :meth:`with_step`).
-    sequence: the pick's phases (:class:`~sdh_control.sequencer.SequenceConfig`).
+    sequence: the pick's phases (:class:`~sdh_control.sequence_config.SequenceConfig`).
     dt_s: physics and control step [s] (default: the controller's default period).
     mu_static, mu_kinetic: gripper-item friction (default: the product's).
     presettle_s: time the item gets to come to rest before the scenario's clock starts [s].

@@ -34,7 +34,8 @@ import numpy as np
 
 from sdh_control.grasp_controller import GraspController
 from sdh_control.model import HandModel
-from sdh_control.sequencer import PHASES, PLACING_PHASES, Phase, PickSequence, Status, grasp_pose
+from sdh_control.grasp_pose import grasp_pose
+from sdh_control.sequencer import PHASES, PLACING_PHASES, Phase, PickSequence, Status
 from sim.physics.builders import Item, build_product, rest_centre_height
 from sim.config.scenario_config import ScenarioConfig
 from sim.physics.friction import FrictionSwitch
