@@ -65,7 +65,7 @@ from sdh_control.profiles import synchronised_segment
 from sdh_control.trajectory import Hold, PalmTrajectory
 from sdh_control.validation import require_positive
 
-__all__ = ["Phase", "PHASES", "PLACING_PHASES", "Status", "SequenceTick", "PickSequence"]
+__all__ = ["Phase", "PHASES", "PLACING_PHASES", "GRASPED_PHASES", "Status", "SequenceTick", "PickSequence"]
 
 
 class Phase(Enum):
@@ -95,9 +95,9 @@ _MODE = {_SETTLE: ControllerMode.HOLD_OPEN, _CLOSE: ControllerMode.CLOSE, _SQUEE
 #: the placing phases, after the transport (with ``SequenceConfig.place``)
 PLACING_PHASES = (_LOWER.value, _RELEASE.value, _OPEN.value, _RETREAT.value)
 _PLACE_STEP = frozenset((_LOWER, _RELEASE, _OPEN, _RETREAT))
-#: no pad-loss check while closing, nor once the grip is being let go
-_NO_LOSS_CHECK = frozenset((_SETTLE, _CLOSE, _RELEASE, _OPEN, _RETREAT))
-_EXCITE_S = 0.8  # plan_excitation's shake: 2 cycles of 0.4 s
+#: the phases in which the grip holds the item, from the squeeze to the touch-down: the pads are
+#: watched for a loss, and the grasp is judged (metrics) over these
+GRASPED_PHASES = frozenset((_SQUEEZE, _LOAD, _EXCITE, _TRANSPORT, _HOLD, _LOWER))
 
 
 class Status(Enum):
@@ -225,7 +225,7 @@ class PickSequence:
         if self._tug_end is not None:
             f = out.slip_filtered
             self._tug_slid += 0.5 * (abs(f[0]) + abs(f[1])) * self.dt_s
-        if phase not in _NO_LOSS_CHECK:
+        if phase in GRASPED_PHASES:
             lost_at = self._pad_loss(meas, t)
             if lost_at is not None:
                 self.status = Status.LOST
@@ -357,11 +357,12 @@ def _palm_plan(cfg: SequenceConfig, t0: float, start: tuple[float, float]) -> tu
         segments.append((t, Hold(top, cfg.load_hold_s)))  # let the grip settle
         t += cfg.load_hold_s
         pos = top
-    path_t0 = t + (_EXCITE_S if cfg.excite else 0.0)
-    path = PickAndPlacePath(x0=pos[0], z0=pos[1], t0=path_t0)
-    if cfg.excite:
-        segments.append((t, plan_excitation(path, t0=t)))
+    path = PickAndPlacePath(x0=pos[0], z0=pos[1], t0=t)
+    if cfg.excite:  # the shake (along the path's largest acceleration) comes first
+        shake = plan_excitation(path, t0=t)
+        segments.append((t, shake))
         starts[_EXCITE] = t
+        path = PickAndPlacePath(x0=pos[0], z0=pos[1], t0=t + shake.duration)
     segments.append((path.t0, path))
     starts[_TRANSPORT] = path.t0
     if cfg.place:

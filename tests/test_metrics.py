@@ -15,7 +15,8 @@ from sdh_control.config import ControllerConfig
 from sim.analysis.metrics import GRASPED_PHASES, item_bounds, run_metrics
 from sim.physics.products import BallProduct, Friction, get_product
 from sim.config.scenario_config import ScenarioConfig
-from sim.run.scenario import PHASES, run_scenario
+from sdh_control.sequencer import PHASES
+from sim.run.scenario import run_scenario
 
 CLI_KEYS = (
     "product", "held", "lost_at_s", "sim_time_s", "wall_time_s", "real_time_factor",

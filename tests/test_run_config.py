@@ -41,7 +41,7 @@ def test_the_thesis_preset_is_data():
     assert load_preset("thesis") == {
         "scenario": {},
         "controller": {"gamma": 50.0, "kp": 100.0, "kd": 500.0, "mass_rate": 0.0, "mass_rate_load": 0.0},
-        "sequence": {"load_phase": False},
+        "sequence": {"load_phase": False, "place": False},
     }
     t = resolve({"thesis": True})
     assert resolve({"preset": "thesis"}) == t

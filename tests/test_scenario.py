@@ -21,7 +21,8 @@ from sdh_control.sequence_config import SequenceConfig
 from sim.analysis.metrics import run_metrics
 from sim.physics.products import get_product, product_ids
 from sim.config.scenario_config import ScenarioConfig
-from sim.run.scenario import PHASES, run_scenario
+from sdh_control.sequencer import PHASES
+from sim.run.scenario import run_scenario
 
 NOMINAL = get_product("nominal_ball")
 BOUNDS = force_bounds(NOMINAL.evaluation_mass_kg, NOMINAL.gripper_friction.mu_static,

@@ -19,12 +19,14 @@ import numpy as np
 
 from sdh_control.grasp import ForceBounds, force_bounds
 from sim.analysis.placing import place_metrics
-from sim.run.scenario import PHASES, RunResult
+from sdh_control.sequencer import GRASPED_PHASES as _GRASPED, PHASES, Phase
+from sim.run.scenario import RunResult
 
 __all__ = ["run_metrics", "item_bounds", "grasped_mask", "json_ready", "GRASPED_PHASES"]
 
 #: phases in which the item is held by the computed-torque controller
-GRASPED_PHASES = ("squeeze", "load", "excite", "transport", "hold")
+#: the names of :data:`sdh_control.sequencer.GRASPED_PHASES`, in phase order
+GRASPED_PHASES = tuple(p.value for p in Phase if p in _GRASPED)
 
 
 def grasped_mask(series: dict[str, np.ndarray]) -> np.ndarray:

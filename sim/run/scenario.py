@@ -35,7 +35,7 @@ import numpy as np
 from sdh_control.grasp_controller import GraspController
 from sdh_control.model import HandModel
 from sdh_control.grasp_pose import grasp_pose
-from sdh_control.sequencer import PHASES, PLACING_PHASES, Phase, PickSequence, Status
+from sdh_control.sequencer import GRASPED_PHASES, PHASES, PLACING_PHASES, Phase, PickSequence, Status
 from sim.physics.builders import Item, build_product, rest_centre_height
 from sim.config.scenario_config import ScenarioConfig
 from sim.physics.friction import FrictionSwitch
@@ -45,14 +45,11 @@ from sim.physics.sensors import PadSensors
 from sim.physics.world import World
 from sim.physics.world_config import WorldConfig
 
-__all__ = ["RunResult", "run_scenario", "PHASES"]
+__all__ = ["RunResult", "run_scenario"]
 
 _OPENING_RAD = 0.25  # how far open the approach leaves the fingers [rad]
-PHASE_SETTLE, PHASE_CLOSE, PHASE_HOLD = Phase.SETTLE, Phase.CLOSE, Phase.HOLD
 #: phases in which the item counts as held to the place location
-_AT_PLACE = frozenset((PHASE_HOLD, *(Phase(p) for p in PLACING_PHASES)))
-#: phases from which the hand lets the item go (no truth-based loss check)
-_LET_GO = frozenset((Phase.RELEASE, Phase.OPEN, Phase.RETREAT))
+_AT_PLACE = frozenset((Phase.HOLD, *(Phase(p) for p in PLACING_PHASES)))
 
 
 @dataclass(frozen=True)
@@ -185,8 +182,7 @@ def _run(
         if status is Status.LOST:
             lost_at, lost_reason = tick.lost_at_s, tick.reason
             break
-        if (sequence.phase is not PHASE_SETTLE and sequence.phase is not PHASE_CLOSE and tick.phase not in _LET_GO
-                and monitor.dropped(centre, ql)):
+        if (sequence.phase in GRASPED_PHASES or tick.phase in GRASPED_PHASES) and monitor.dropped(centre, ql):
             lost_at, lost_reason = t, LOST_BELOW_FINGERTIPS
             break
         c5 = clock()
