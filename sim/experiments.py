@@ -53,9 +53,11 @@ __all__ = ["EXPERIMENTS", "main", "run_experiment"]
 
 def _config(product: str, *, thesis: bool, excite: bool = False, mu_static: float | None = None,
             mu_kinetic: float | None = None, **ctl: Any) -> ScenarioConfig:
-    """One run's configuration, resolved as a sweep's (:func:`sim.config.run_config.resolve`)."""
+    """One run's configuration, resolved as a sweep's (:func:`sim.config.run_config.resolve`).
+    Every experiment runs the thesis' pick, which ends holding the item above the place box:
+    no placing, for our defaults too (placing is measured on its own, docs/results.md)."""
     return resolve({"product": product, "thesis": thesis, "excite": excite, "mu_static": mu_static,
-                         "mu_kinetic": mu_kinetic, **ctl})
+                    "mu_kinetic": mu_kinetic, "place": False, **ctl})
 
 
 def _run_many(configs: dict[str, ScenarioConfig], workers: int) -> dict[str, RunResult]:
