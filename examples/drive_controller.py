@@ -27,14 +27,13 @@ from sdh_control.config import ControllerConfig
 from sdh_control.grasp_controller import GraspController
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel
-from sdh_control.grasp_pose import grasp_pose
+from sdh_control.grasp_pose import APPROACH_OPENING_RAD, grasp_pose
 from sdh_control.sequence_config import SequenceConfig
 from sdh_control.sequencer import PickSequence, Status
 
 DT = 0.0005  # control period [s] (2 kHz)
 CENTRE = (0.0, 0.05)  # the item's centre (x, z) as a vision system would report it [m]
 RADIUS = 0.05  # and its size [m]
-OPENING = 0.25  # how far open the approach leaves the fingers [rad]
 
 
 class StandInHardware:
@@ -84,7 +83,7 @@ def main() -> int:
     ctl = GraspController(model, ControllerConfig(rate_hz=1.0 / DT))  # defaults: gamma 70, Kp 100, Kd 500
     pose = grasp_pose(model.geometry(), RADIUS)
     palm = pose.palm_xz(CENTRE)  # where the arm's approach leaves the palm
-    hw = StandInHardware(palm, pose.finger_angles(OPENING))
+    hw = StandInHardware(palm, pose.finger_angles(APPROACH_OPENING_RAD))
     # the pick up to the hold above the place box (place=False); with the default placing the
     # sequence goes on to lower, release, open and retreat (docs/library.md)
     sequence = PickSequence(ctl, palm, SequenceConfig(place=False))

@@ -8,7 +8,21 @@ from dataclasses import dataclass
 from sdh_control.model import FingerGeometry
 from sdh_control.tactile import DISTAL_PAD
 
-__all__ = ["GraspPose", "grasp_pose"]
+__all__ = ["APPROACH_OPENING_RAD", "THESIS_CONTACT_M", "GraspPose", "grasp_pose"]
+
+#: how far open (proximal angle [rad]) the approach leaves the fingers around the item, beyond
+#: the touching pose: the margin for an item whose size the vision estimate got wrong
+APPROACH_OPENING_RAD = 0.25
+#: the thesis' contact point along the distal phalanx, from the distal joint (its d) [m]
+THESIS_CONTACT_M = 0.02628
+#: the contact's height above the fingertip's reach at least: the fingertips stay above the
+#: floor under a ball of the grasped radius [m]
+_TIP_MARGIN_M = 0.006
+#: the contact stays this far inside the distal pad's far end [m]
+_PAD_END_MARGIN_M = 0.004
+#: the sine of the proximal angle is kept inside (-0.99, 0.99) (an item too big or too small
+#: for the hand still gets a pose; the approach's checks are the caller's)
+_SIN_LIMIT = 0.99
 
 
 @dataclass(frozen=True)
@@ -45,7 +59,7 @@ def grasp_pose(geometry: FingerGeometry, radius_m: float) -> GraspPose:
     the phalanx, or lower so that the fingertips stay off the floor, within the pad."""
     g = geometry
     s = (g.a - g.e - radius_m) / g.c
-    theta = math.asin(max(-0.99, min(0.99, s)))
-    d_contact = max(0.02628, g.l2 - radius_m + 0.006)
+    theta = math.asin(max(-_SIN_LIMIT, min(_SIN_LIMIT, s)))
+    d_contact = max(THESIS_CONTACT_M, g.l2 - radius_m + _TIP_MARGIN_M)
     pad_end = g.distal_pad_start + DISTAL_PAD.length_m
-    return GraspPose(theta, min(d_contact, pad_end - 0.004), g)
+    return GraspPose(theta, min(d_contact, pad_end - _PAD_END_MARGIN_M), g)

@@ -14,11 +14,12 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from sim.cli import InputError, OneLineParser
+from sdh_control.config import ControllerConfig
 from sim.loader import one_line
 from sim.config.scenario_config import ScenarioConfig
 from sim.analysis.metrics import item_bounds, run_metrics
 from sim.physics.products import load_inventory, load_product_file
-from sim.config.run_config import load_config, resolve, save_config
+from sim.config.run_config import load_config, load_preset, resolve, save_config
 from sim.run.scenario import RunResult, run_scenario
 
 __all__ = ["main", "run", "config_of", "summary_text", "build_parser"]
@@ -33,20 +34,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--product", help="product id (default nominal_ball, or the one product of --product-file)")
     p.add_argument("--product-file", type=Path, help="TOML file with your own products")
     p.add_argument("--list-products", action="store_true", help="list the products and exit")
-    p.add_argument("--gamma", type=float, help="extremum-seeking gain [N/m] (default 70)")
-    p.add_argument("--kp", type=float, help="computed-torque Kp [1/s^2] (default 100)")
-    p.add_argument("--kd", type=float, help="computed-torque Kd [1/s] (default 500)")
-    p.add_argument("--fn-init", type=float, help="initial reference gripping force [N] (default 2.45)")
+    p.add_argument("--gamma", type=float, help=f"extremum-seeking gain [N/m] (default {ControllerConfig.gamma:g})")
+    p.add_argument("--kp", type=float, help=f"computed-torque Kp [1/s^2] (default {ControllerConfig.kp:g})")
+    p.add_argument("--kd", type=float, help=f"computed-torque Kd [1/s] (default {ControllerConfig.kd:g})")
+    p.add_argument("--fn-init", type=float, help=f"initial reference gripping force [N] (default {ControllerConfig.fn_init_n:g})")
     p.add_argument("--constant-force", type=float, metavar="N", help="no high level: hold this reference [N]")
     p.add_argument("--excite", action="store_true", help="shake before transport (thesis 6-4)")
     p.add_argument("--no-load-phase", action="store_true", help="no slow lift-off before transport")
     p.add_argument("--no-place", action="store_true",
                    help="do not place the item: hold it above the place box (the pick before placing)")
     p.add_argument("--thesis", action="store_true",
-                   help="the thesis' settings: gamma 50, Kp 100, Kd 500, no load phase, no mass estimate")
+                   help="the thesis' settings (sim/data/presets/thesis.toml): " + ", ".join(
+                       f"{k} {v:g}" if isinstance(v, float) else f"{k} {str(v).lower()}"
+                       for table in load_preset("thesis").values() for k, v in table.items()))
     p.add_argument("--mu-static", type=float, help="gripper-item static friction (default the product's)")
     p.add_argument("--mu-kinetic", type=float, help="gripper-item kinetic friction (default the product's)")
-    p.add_argument("--dt", type=float, help="time step [s], 0.0001 to below 0.002 with the 250 Hz slip filter (default 0.0005)")
+    p.add_argument("--dt", type=float, help=f"time step [s], 0.0001 to below 0.002 with the 250 Hz slip filter (default {ScenarioConfig.dt_s:g})")
     p.add_argument("--ground-truth", action="store_true", help="feed the true item position to the controller (comparison only)")
     p.add_argument("--json", metavar="PATH|-", help="write the metrics as JSON ('-' for stdout)")
     p.add_argument("--plot", type=Path, metavar="PATH", help="write a PNG of the run")

@@ -76,11 +76,3 @@ class ScenarioConfig:
         (the slip filter's Nyquist rule, in the controller's config, applies)."""
         WorldConfig(dt_s=dt_s)
         return dataclasses.replace(self, dt_s=dt_s, controller=dataclasses.replace(self.controller, rate_hz=1.0 / dt_s))
-
-    def with_controller(self, **changes) -> "ScenarioConfig":
-        """A copy with some controller parameters changed (e.g. ``gamma=70``)."""
-        return dataclasses.replace(self, controller=dataclasses.replace(self.controller, **changes))
-
-    def with_sequence(self, **changes) -> "ScenarioConfig":
-        """A copy with some phase parameters changed (e.g. ``hold_s=2.0``)."""
-        return dataclasses.replace(self, sequence=dataclasses.replace(self.sequence, **changes))

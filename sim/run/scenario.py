@@ -34,7 +34,7 @@ import numpy as np
 
 from sdh_control.grasp_controller import GraspController
 from sdh_control.model import HandModel
-from sdh_control.grasp_pose import grasp_pose
+from sdh_control.grasp_pose import APPROACH_OPENING_RAD, grasp_pose
 from sdh_control.sequencer import GRASPED_PHASES, PHASES, PLACING_PHASES, Phase, PickSequence, Status
 from sim.physics.builders import Item, build_product, rest_centre_height
 from sim.config.scenario_config import ScenarioConfig
@@ -47,7 +47,6 @@ from sim.physics.world_config import WorldConfig
 
 __all__ = ["RunResult", "run_scenario"]
 
-_OPENING_RAD = 0.25  # how far open the approach leaves the fingers [rad]
 #: phases in which the item counts as held to the place location
 _AT_PLACE = frozenset((Phase.HOLD, *(Phase(p) for p in PLACING_PHASES)))
 
@@ -94,7 +93,7 @@ def run_scenario(
     pose = grasp_pose(model.geometry(), product.grip_radius_m)
     wc = WorldConfig(dt_s=config.dt_s) if world_config is None else world_config
     rest_z = rest_centre_height(product)
-    world = World(wc, carriage_start=(0.0, rest_z + 0.6), finger_start=pose.finger_angles(_OPENING_RAD))
+    world = World(wc, carriage_start=(0.0, rest_z + 0.6), finger_start=pose.finger_angles(APPROACH_OPENING_RAD))
     try:
         item = build_product(world, product, (0.0, rest_z))
         # before the scenario starts the item comes to rest in the box (a net sags, a ball
