@@ -31,7 +31,7 @@ from sdh_control.grasp_pose import APPROACH_OPENING_RAD, grasp_pose
 from sdh_control.sequence_config import SequenceConfig
 from sdh_control.sequencer import PickSequence, Status
 
-DT = 0.0005  # control period [s] (2 kHz)
+DT = ControllerConfig().dt_s  # control period [s] (2 kHz, the default rate)
 CENTRE = (0.0, 0.05)  # the item's centre (x, z) as a vision system would report it [m]
 RADIUS = 0.05  # and its size [m]
 
@@ -80,7 +80,7 @@ def report(phase: str, meas: Measurement, out) -> None:
 
 def main() -> int:
     model = HandModel()  # the shipped planar SDH URDF: dynamics and dimensions
-    ctl = GraspController(model, ControllerConfig(rate_hz=1.0 / DT))  # defaults: gamma 70, Kp 100, Kd 500
+    ctl = GraspController(model, ControllerConfig())  # the defaults: gamma 70, Kp 100, Kd 500, 2 kHz
     pose = grasp_pose(model.geometry(), RADIUS)
     palm = pose.palm_xz(CENTRE)  # where the arm's approach leaves the palm
     hw = StandInHardware(palm, pose.finger_angles(APPROACH_OPENING_RAD))

@@ -39,6 +39,7 @@ import time
 from typing import Any, Sequence
 
 from sim.batch.pool import run_batch
+from sim.config.scenario_config import ScenarioConfig
 from sim.loader import one_line
 
 __all__ = ["main", "run", "measure_loop", "measure_io_floor", "measure_rtf", "measure_sweep"]
@@ -55,7 +56,7 @@ def measure_loop(repeats: int = 3) -> dict[str, Any]:
     """Bare step, loop step and the stage breakdown of nominal-ball picks at 2 kHz (medians)."""
     bare, loop, stages = [], [], []
     for _ in range(repeats):
-        r = _pick("nominal_ball", 0.0005, time_stages=True)
+        r = _pick("nominal_ball", ScenarioConfig.dt_s, time_stages=True)
         st = {k: v / r.steps * 1e6 for k, v in r.stage_times_s.items()}
         bare.append(st["step"])
         loop.append(sum(st.values()))
@@ -176,7 +177,7 @@ def measure_rtf(products: Sequence[str], rates_hz: Sequence[int], repeats: int =
 
 
 def _sweep_job(seed: int) -> float:
-    r = _pick("nominal_ball", 0.0005)
+    r = _pick("nominal_ball", ScenarioConfig.dt_s)
     return r.sim_time_s
 
 

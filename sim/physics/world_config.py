@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from sdh_control.tactile import SlipFilterParams
 from sdh_control.validation import require_positive
 
 __all__ = ["BoxGeometry", "WorldConfig"]
@@ -44,7 +45,7 @@ class WorldConfig:
     floor_friction: ``lateralFriction`` of the box floors and walls.
     """
 
-    dt_s: float = 0.0005
+    dt_s: float = 1.0 / SlipFilterParams.rate_hz  # one physics step per control tick (0.5 ms)
     gui: bool = False
     solver_iterations: int = 50
     gravity_m_s2: float = -9.81
