@@ -24,6 +24,7 @@ from sdh_control.grasp import (
 )
 from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator, sphere_centre
 from sdh_control.extremum_seeking import ESCParams, ExtremumSeeking, plan_excitation
+from sdh_control.closing import gentle_close_speed
 from sdh_control.config import ControllerConfig
 from sdh_control.grasp_controller import GRASP_MODES, ControllerMode, ControlOutput, GraspController
 from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
@@ -51,6 +52,7 @@ __all__ = [
     "SequenceTick",
     "Status",
     "grasp_pose",
+    "gentle_close_speed",
     "DISTAL_PAD",
     "PROXIMAL_PAD",
     "ControllerConfig",

@@ -35,7 +35,16 @@ class ControllerConfig:
     slip_cutoff_hz: slip low-pass cut-off [Hz] (thesis 250); rate_hz: control rate [Hz].
     nominal: the controller's own object model (never the true item).
     compensate_finger_squeeze: see :class:`~sdh_control.computed_torque.ComputedTorque`.
-    close_speed_rad_s: closing speed of the proximal joints [rad/s].
+    close_speed_rad_s: closing speed of the proximal joints [rad/s] (with the gentle closing:
+        its fast speed).
+    close_clearance_rad: if set, the gentle closing (:func:`sdh_control.closing.gentle_close_speed`,
+        eq. C2): how far the approach opened the fingers beyond its planned grasp [rad]
+        (:data:`sdh_control.grasp_pose.APPROACH_OPENING_RAD` for the shipped approach); None:
+        the constant ``close_speed_rad_s``.
+    close_slow_rad_s: the gentle closing's speed near the expected contact [rad/s].
+    close_approach_tau_s: the gentle closing's slow-down time constant [s].
+    close_margin_rad: the gentle closing's contact uncertainty ``r_u`` [rad]: the last part
+        of the clearance closed at ``close_slow_rad_s``.
     close_kp, close_kd: joint PD of the closing motion [N m/rad], [N m s/rad]
         (``kd dt / I_distal`` must stay well below 1: 0.06 gives 0.2 at 2 kHz).
     load_mass_always: let the mass estimate integrate during the load mode even while the
@@ -61,6 +70,10 @@ class ControllerConfig:
     nominal: ObjectModel = field(default_factory=ObjectModel)
     compensate_finger_squeeze: bool = True
     close_speed_rad_s: float = 0.6
+    close_clearance_rad: float | None = None
+    close_slow_rad_s: float = 0.05
+    close_approach_tau_s: float = 0.15
+    close_margin_rad: float = 0.02
     close_kp: float = 8.0
     close_kd: float = 0.06
     load_mass_always: bool = True
@@ -79,6 +92,13 @@ class ControllerConfig:
             require_nonnegative(getattr(self, name), name)
         for name in ("slip_on_m_s", "slip_off_m_s", "close_speed_rad_s", "close_kp"):
             require_positive(getattr(self, name), name)
+        for name in ("close_slow_rad_s", "close_approach_tau_s"):
+            require_positive(getattr(self, name), name)
+        require_nonnegative(self.close_margin_rad, "close_margin_rad")
+        if self.close_clearance_rad is not None:
+            require_positive(self.close_clearance_rad, "close_clearance_rad")
+            if self.close_slow_rad_s > self.close_speed_rad_s:
+                raise ValueError("close_slow_rad_s must not exceed close_speed_rad_s with the gentle closing")
         if self.slip_off_m_s >= self.slip_on_m_s:
             raise ValueError("slip_off_m_s must be below slip_on_m_s")
         if not isinstance(self.nominal, ObjectModel):

@@ -32,6 +32,7 @@ from enum import Enum
 
 import numpy as np
 
+from sdh_control.closing import gentle_close_speed
 from sdh_control.config import ControllerConfig
 from sdh_control.computed_torque import ComputedTorque, CTResult, max_grip_force
 from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator
@@ -108,6 +109,7 @@ class GraspController:
         self._fi = model.finger_idx
         self._q_ref: np.ndarray | None = None
         self._stopped = [False, False]
+        self._q_close_start: np.ndarray | None = None  # finger references at the first close call
         self.x_offset: np.ndarray | None = None  # desired object pose relative to the palm
         self._fn_start = 0.0
         self._mode_start_s = 0.0
@@ -127,15 +129,18 @@ class GraspController:
 
     # ------------------------------------------------------------------ close
     def close(self, meas: Measurement) -> tuple[ControlOutput, bool]:
-        """Close both fingers (proximal at ``close_speed_rad_s``, distal keeping the pad
-        orientation); a finger stops where its pads feel contact, and closes on if it stops
-        feeling it (the item was pushed off it before the other finger arrived). Returns the
+        """Close both fingers (proximal at ``close_speed_rad_s``, or, with ``close_clearance_rad``
+        set, at the gentle closing's speed of the travel since the first call, eq. C2 of
+        :mod:`sdh_control.closing`; distal keeping the pad orientation); a finger stops where
+        its pads feel contact, and closes on if it stops feeling it (the item was pushed off it before the other finger arrived). Returns the
         output and whether both fingers touch."""
         c = self.config
         q, v = meas.q, meas.v
         qf = q[self._fi]
         if self._q_ref is None:
             self._q_ref = qf.copy()
+        if self._q_close_start is None:
+            self._q_close_start = self._q_ref.copy()
         for f in (1, 2):
             j = 2 * (f - 1)
             touching = meas.finger_in_contact(f)
@@ -146,13 +151,23 @@ class GraspController:
                 # the item moved off this finger while the other was still closing: close on
                 self._stopped[f - 1] = False
             if not self._stopped[f - 1]:
-                self._q_ref[j] = min(self._q_ref[j] + c.close_speed_rad_s * c.dt_s, 1.2)
-                self._q_ref[j + 1] = self._q_ref[1 + j] - c.close_speed_rad_s * c.dt_s
+                w = self._close_speed(j)
+                self._q_ref[j] = min(self._q_ref[j] + w * c.dt_s, 1.2)
+                self._q_ref[j + 1] = self._q_ref[1 + j] - w * c.dt_s
         tau = self.model.gravity(q)[self._fi] + c.close_kp * (self._q_ref - qf) - c.close_kd * v[self._fi]
         tau = np.clip(tau, -self._effort, self._effort)
         raw, filt = self._slips(meas)
         out = ControlOutput(tau, math.nan, raw, filt, self.mass.mass_kg, None, None, math.nan, False)
         return out, all(self._stopped)
+
+    def _close_speed(self, j: int) -> float:
+        """The proximal closing speed of the finger whose proximal joint is ``j`` [rad/s]."""
+        c = self.config
+        if c.close_clearance_rad is None:
+            return c.close_speed_rad_s
+        travel = self._q_ref[j] - self._q_close_start[j]
+        return gentle_close_speed(travel, c.close_clearance_rad, c.close_speed_rad_s, c.close_slow_rad_s,
+                                  c.close_approach_tau_s, c.close_margin_rad)
 
     def hold_open(self, meas: Measurement) -> ControlOutput:
         """Keep the fingers where they are (gravity compensated PD), e.g. before closing."""

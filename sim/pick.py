@@ -15,6 +15,8 @@ from typing import Any, Sequence
 
 from sim.cli import InputError, OneLineParser
 from sdh_control.config import ControllerConfig
+from sdh_control.grasp_pose import APPROACH_OPENING_RAD
+from sdh_control.sequencer import PHASES
 from sim.loader import one_line
 from sim.config.scenario_config import ScenarioConfig
 from sim.analysis.metrics import item_bounds, run_metrics
@@ -40,6 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fn-init", type=float, help=f"initial reference gripping force [N] (default {ControllerConfig.fn_init_n:g})")
     p.add_argument("--constant-force", type=float, metavar="N", help="no high level: hold this reference [N]")
     p.add_argument("--excite", action="store_true", help="shake before transport (thesis 6-4)")
+    p.add_argument("--gentle-close", action="store_true",
+                   help="close fast, then slowly near the expected contact (close_clearance_rad = the approach's "
+                        f"opening {APPROACH_OPENING_RAD:g} rad; sdh_control.closing)")
     p.add_argument("--no-load-phase", action="store_true", help="no slow lift-off before transport")
     p.add_argument("--no-place", action="store_true",
                    help="do not place the item: hold it above the place box (the pick before placing)")
@@ -77,13 +82,16 @@ def config_of(
     mu_kinetic: float | None = None,
     dt: float | None = None,
     ground_truth: bool | None = None,
+    gentle_close: bool | None = None,
 ) -> ScenarioConfig:
     """The run's configuration (:func:`sim.config.run_config.resolve`): the run file ``config`` (or
-    the defaults), the thesis' preset if ``thesis``, then every option given (None: not given)."""
+    the defaults), the thesis' preset if ``thesis``, then every option given (None: not given;
+    ``gentle_close`` True sets ``close_clearance_rad`` to the approach's opening, False unsets it)."""
     options = {"product": product, "product_file": None if product_file is None else str(product_file),
                "gamma": gamma, "kp": kp, "kd": kd, "fn_init_n": fn_init, "constant_force_n": constant_force,
                "excite": excite, "load_phase": load_phase, "place": place, "mu_static": mu_static, "mu_kinetic": mu_kinetic,
-               "dt_s": dt, "ground_truth_estimate": ground_truth}
+               "dt_s": dt, "ground_truth_estimate": ground_truth,
+               "close_clearance_rad": None if gentle_close is None else (APPROACH_OPENING_RAD if gentle_close else "none")}
     params = {name: v for name, v in options.items() if v is not None}
     if thesis:
         params["thesis"] = True
@@ -123,6 +131,10 @@ def summary_text(metrics: dict[str, Any]) -> str:
         f"f_n,ref        initial {f('fn_ref_initial_n')} N, final {f('fn_ref_final_n')} N, peak {f('fn_ref_peak_n')} N "
         f"(excess ratio {f('excess_ratio')} of f_n,min,kin)",
         f"f_n measured   peak {f('fn_measured_peak_n')} N, mean {f('fn_measured_mean_n')} N",
+        *(["  by phase     " + ", ".join(f"{k} {'n/a' if v is None else format(v, '.2f')}"
+                                          for k, v in sorted(metrics["fn_measured_peak_by_phase"].items(),
+                                                             key=lambda kv: PHASES.index(kv[0]))) + " N"]
+          if metrics.get("fn_measured_peak_by_phase") else []),
         f"item bounds    f_n,min,stat {f('fn_min_static_n')} N, f_n,min,kin {f('fn_min_kinetic_n')} N, "
         f"f_n,max {f('fn_max_n')} N",
         f"grasp quality  GQM mean {f('gqm_mean', '{:.4f}')}, min {f('gqm_min', '{:.4f}')}, "
@@ -173,6 +185,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             load_phase=False if args.no_load_phase else None, place=False if args.no_place else None,
             thesis=args.thesis, mu_static=args.mu_static,
             mu_kinetic=args.mu_kinetic, dt=args.dt, ground_truth=True if args.ground_truth else None,
+            gentle_close=True if args.gentle_close else None,
             progress=progress,
         )
         if not args.quiet:

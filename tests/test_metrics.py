@@ -147,3 +147,20 @@ def test_place_keys_of_a_lost_run(short_run):
     assert m["placed"] is False and m["place_reason"] == "the item was lost"
     assert m["touchdown_true_s"] is None and m["touchdown_detected_s"] is None and m["release_drop_m"] is None
     assert np.all(short_run.series["floor_fn"] == 0.0)
+
+
+def test_measured_peak_by_phase(short_run):
+    """Phase name -> max of fn_meas over that phase's rows (exactly), for every phase from the
+    close on that has rows, in phase order; the grasped phases' entries give the overall peak."""
+    m = run_metrics(short_run)
+    s = short_run.series
+    by = m["fn_measured_peak_by_phase"]
+    ran = [p for i, p in enumerate(PHASES) if i >= PHASES.index("close") and np.any(s["phase"] == i)]
+    assert list(by) == ran and ran[:3] == ["close", "squeeze", "load"]
+    for name, peak in by.items():
+        assert peak == float(np.nanmax(s["fn_meas"][s["phase"] == PHASES.index(name)])), name
+    assert m["fn_measured_peak_n"] == max(v for k, v in by.items() if k in GRASPED_PHASES)
+    # the close's peak is the touch, F = d v (sdh_control.closing, C1): 67.8 N s/m times the
+    # pad's 49 mm/s at 0.6 rad/s = 3.3 N (0.15 N: the stiffness term of the first ticks)
+    d = short_run.config.product.damping_n_s_per_m
+    assert by["close"] == pytest.approx(d * 0.049, abs=0.15)

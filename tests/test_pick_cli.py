@@ -24,6 +24,7 @@ from user_items import ball_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 JSON_KEYS = (
+    "fn_measured_peak_by_phase",
     "product", "held", "lost_at_s", "sim_time_s", "wall_time_s", "real_time_factor",
     "fn_ref_initial_n", "fn_ref_final_n", "fn_ref_peak_n", "fn_measured_peak_n",
     "fn_min_static_n", "fn_min_kinetic_n", "fn_max_n", "excess_ratio", "gqm_mean", "gqm_min",
@@ -211,3 +212,20 @@ def test_numerical_failure_is_not_bad_input(capsys):
     code = pick.main(["--fn-init", "200", "--quiet"])
     err = capsys.readouterr().err
     assert code in (0, 3), err
+
+
+def test_gentle_close_sets_the_clearance_to_the_approach_opening():
+    from sdh_control.grasp_pose import APPROACH_OPENING_RAD
+
+    assert pick.config_of().controller.close_clearance_rad is None  # default: the constant speed
+    assert pick.config_of(gentle_close=True).controller.close_clearance_rad == APPROACH_OPENING_RAD
+    ns = pick.build_parser().parse_args(["--gentle-close"])
+    assert ns.gentle_close is True
+
+
+def test_summary_shows_the_peaks_by_phase(full_cli):
+    m = run_metrics(full_cli["result"])
+    lines = [ln for ln in pick.summary_text(m).splitlines() if ln.strip().startswith("by phase")]
+    assert len(lines) == 1
+    for name, v in m["fn_measured_peak_by_phase"].items():
+        assert f"{name} {v:.2f}" in lines[0]

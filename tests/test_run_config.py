@@ -147,3 +147,14 @@ def test_pick_cli_save_and_rerun_a_config(tmp_path, capsys):
     bad.write_text("dt_s = 0.001\n[product]\nid = 'nominal_ball'\n")
     assert pick.main(["--config", str(bad), "--quiet"]) == 2
     assert "product 'nominal_ball': kind is missing" in capsys.readouterr().err
+
+
+def test_gentle_closing_parameters_are_flat_sweep_parameters():
+    for name in ("close_clearance_rad", "close_slow_rad_s", "close_approach_tau_s", "close_margin_rad"):
+        assert name in PARAMETERS, name
+    assert PARAMETERS["close_clearance_rad"] == "float | None"
+    c = resolve({"close_clearance_rad": 0.25, "close_slow_rad_s": 0.1, "close_margin_rad": 0}).controller
+    assert (c.close_clearance_rad, c.close_slow_rad_s, c.close_margin_rad) == (0.25, 0.1, 0.0)
+    assert resolve({"close_clearance_rad": "none"}).controller.close_clearance_rad is None
+    with pytest.raises(ValueError, match="close_slow_rad_s"):
+        resolve({"close_clearance_rad": 0.25, "close_slow_rad_s": 1.0})  # above close_speed_rad_s

@@ -22,7 +22,7 @@ from sim.analysis.placing import place_metrics
 from sdh_control.sequencer import GRASPED_PHASES as _GRASPED, PHASES, Phase
 from sim.run.scenario import RunResult
 
-__all__ = ["run_metrics", "item_bounds", "grasped_mask", "json_ready", "GRASPED_PHASES"]
+__all__ = ["run_metrics", "peak_by_phase", "item_bounds", "grasped_mask", "json_ready", "GRASPED_PHASES"]
 
 #: phases in which the item is held by the computed-torque controller
 #: the names of :data:`sdh_control.sequencer.GRASPED_PHASES`, in phase order
@@ -61,6 +61,18 @@ def json_ready(value: Any) -> Any:
     if isinstance(value, np.bool_):
         return bool(value)
     return value
+
+
+def peak_by_phase(series: dict[str, np.ndarray], key: str = "fn_meas", first: str = "close") -> dict[str, float]:
+    """Phase name -> max of the finite ``series[key]`` over that phase's rows, for the phases
+    from ``first`` on that have rows (in phase order; NaN where a phase has no finite sample)."""
+    phase = series["phase"]
+    out: dict[str, float] = {}
+    for i, name in enumerate(PHASES[PHASES.index(first):], start=PHASES.index(first)):
+        rows = phase == i
+        if rows.any():
+            out[name] = _finite_stat(series[key][rows], np.max)
+    return out
 
 
 def run_metrics(result: RunResult) -> dict[str, Any]:
@@ -105,6 +117,7 @@ def run_metrics(result: RunResult) -> dict[str, Any]:
         "fn_ref_peak_n": fn_ref_peak,
         "fn_measured_peak_n": _finite_stat(fn_meas, np.max),
         "fn_measured_mean_n": _finite_stat(fn_meas, np.mean),
+        "fn_measured_peak_by_phase": peak_by_phase(s),
         "fn_min_static_n": bounds.fn_min_static_n,
         "fn_min_kinetic_n": bounds.fn_min_kinetic_n,
         "fn_max_n": bounds.fn_max_n,
