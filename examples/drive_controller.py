@@ -25,9 +25,9 @@ import numpy as np
 
 from sdh_control.config import ControllerConfig
 from sdh_control.grasp_controller import GraspController
+from sdh_control.grasp_pose import APPROACH_OPENING_RAD, grasp_pose
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel
-from sdh_control.grasp_pose import APPROACH_OPENING_RAD, grasp_pose
 from sdh_control.sequence_config import SequenceConfig
 from sdh_control.sequencer import PickSequence, Status
 

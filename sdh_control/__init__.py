@@ -5,6 +5,7 @@ and velocities, tactile pad readings) and returns joint torques, so the same cod
 the simulator in ``sim`` or a real hand. Conventions: ``docs/conventions.md``.
 """
 
+from sdh_control.closing import gentle_close_speed
 from sdh_control.computed_torque import (
     ComputedTorque,
     CTGains,
@@ -12,6 +13,9 @@ from sdh_control.computed_torque import (
     ObjectModel,
     grip_internal_force,
 )
+from sdh_control.config import ControllerConfig
+from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator, sphere_centre
+from sdh_control.extremum_seeking import ESCParams, ExtremumSeeking, plan_excitation
 from sdh_control.grasp import (
     ForceBounds,
     GraspQuality,
@@ -22,21 +26,25 @@ from sdh_control.grasp import (
     in_friction_cone,
     time_above,
 )
-from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator, sphere_centre
-from sdh_control.extremum_seeking import ESCParams, ExtremumSeeking, plan_excitation
-from sdh_control.closing import gentle_close_speed
-from sdh_control.config import ControllerConfig
 from sdh_control.grasp_controller import GRASP_MODES, ControllerMode, ControlOutput, GraspController
 from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
+from sdh_control.grasp_pose import GraspPose, grasp_pose
 from sdh_control.measurement import Measurement
 from sdh_control.model import FINGER_JOINTS, PAD_FRAMES, HandModel, JointLimits, PadPoint
+from sdh_control.pick_path import PickAndPlacePath, Shake
 from sdh_control.planar_kernels import planar_grasp_matrix
-from sdh_control.grasp_pose import GraspPose, grasp_pose
+from sdh_control.profiles import TrapezoidProfile
 from sdh_control.sequence_config import SequenceConfig
 from sdh_control.sequencer import PHASES, Phase, PickSequence, SequenceTick, Status
-from sdh_control.tactile import DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, SlipFilter, SlipFilterParams, read_pad
-from sdh_control.pick_path import PickAndPlacePath, Shake
-from sdh_control.profiles import TrapezoidProfile
+from sdh_control.tactile import (
+    DISTAL_PAD,
+    PROXIMAL_PAD,
+    PadGeometry,
+    PadReading,
+    SlipFilter,
+    SlipFilterParams,
+    read_pad,
+)
 from sdh_control.trajectory import Hold, PalmTrajectory
 
 __version__ = "0.1.0"

@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sdh_control.control_kernels import computed_torque_terms, grip_internal, max_grip, pose_control_accelerations
 from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics
 from sdh_control.model import HandModel, PadPoint
-from sdh_control.control_kernels import computed_torque_terms, grip_internal, max_grip, pose_control_accelerations
 from sdh_control.validation import require_positive
 
 __all__ = [

@@ -33,8 +33,8 @@ from enum import Enum
 import numpy as np
 
 from sdh_control.closing import gentle_close_speed
-from sdh_control.config import ControllerConfig
 from sdh_control.computed_torque import ComputedTorque, CTResult, max_grip_force
+from sdh_control.config import ControllerConfig
 from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator
 from sdh_control.extremum_seeking import ExtremumSeeking
 from sdh_control.measurement import Measurement

@@ -23,7 +23,13 @@ import numpy as np
 
 from sdh_control.grasp import GraspQuality, grasp_quality, isotropy_3
 from sdh_control.model import HandModel, PadPoint
-from sdh_control.planar_kernels import contact_kinematics, grasp_pinv, hand_object_jacobian, planar_grasp_matrix, point_drifts
+from sdh_control.planar_kernels import (
+    contact_kinematics,
+    grasp_pinv,
+    hand_object_jacobian,
+    planar_grasp_matrix,
+    point_drifts,
+)
 
 __all__ = ["GraspKinematics", "grasp_kinematics"]
 

@@ -44,8 +44,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sdh_control.profiles import (THESIS_A_PATH_MAX, THESIS_V_PATH_MAX, LinearSegment,
-                                  synchronised_segment, synchronised_segment_timed)
+from sdh_control.profiles import (
+    THESIS_A_PATH_MAX,
+    THESIS_V_PATH_MAX,
+    LinearSegment,
+    synchronised_segment,
+    synchronised_segment_timed,
+)
 from sdh_control.trajectory import ZERO2, Sample, Vec2, as_vec2
 from sdh_control.validation import require_finite, require_positive
 

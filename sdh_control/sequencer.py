@@ -56,12 +56,12 @@ from enum import Enum
 from typing import NamedTuple
 
 from sdh_control.extremum_seeking import plan_excitation
-from sdh_control.grasp_controller import ControlOutput, ControllerMode, GraspController
+from sdh_control.grasp_controller import ControllerMode, ControlOutput, GraspController
 from sdh_control.measurement import Measurement
-from sdh_control.placing import TouchdownDetector, lowest_palm_z
 from sdh_control.pick_path import PickAndPlacePath, Shake
-from sdh_control.sequence_config import SequenceConfig
+from sdh_control.placing import TouchdownDetector, lowest_palm_z
 from sdh_control.profiles import synchronised_segment
+from sdh_control.sequence_config import SequenceConfig
 from sdh_control.trajectory import Hold, PalmTrajectory
 from sdh_control.validation import require_positive
 

@@ -79,8 +79,8 @@ def measure_io_floor(repeats: int = 3, steps: int = 2000) -> dict[str, float]:
     import numpy as np
     import pybullet as pb
 
-    from sdh_control.model import HandModel, PadPoint
     from sdh_control.grasp_pose import grasp_pose
+    from sdh_control.model import HandModel, PadPoint
     from sim.physics.builders import build_product, rest_centre_height
     from sim.physics.products import get_product
     from sim.physics.sensors import PadSensors

@@ -37,16 +37,16 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from sim.batch.pool import run_batch
-from sim.cli import InputError, OneLineParser
-from sim.config.scenario_config import ScenarioConfig
 from sim.analysis.metrics import grasped_mask, item_bounds, run_metrics
+from sim.batch.pool import run_batch
 from sim.batch.results_store import sweep_results
-from sim.config.run_config import resolve
-from sim.run.scenario import RunResult, run_scenario
 from sim.batch.sweep_file import load_sweep
 from sim.batch.sweep_runner import run_sweep
 from sim.batch.sweep_table import gqm_table
+from sim.cli import InputError, OneLineParser
+from sim.config.run_config import resolve
+from sim.config.scenario_config import ScenarioConfig
+from sim.run.scenario import RunResult, run_scenario
 
 __all__ = ["EXPERIMENTS", "main", "run_experiment"]
 

@@ -16,7 +16,6 @@ import dataclasses
 import difflib
 import functools
 import math
-import tomllib
 import types
 import typing
 from collections.abc import Mapping
@@ -24,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import tomli_w  # writing TOML: the standard library only reads it
+import tomllib
 
 __all__ = ["ConfigError", "read_toml", "coerce", "build", "to_table", "write_toml", "suggest", "field_hints", "one_line",
            "shipped_files"]

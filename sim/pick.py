@@ -13,15 +13,15 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from sim.cli import InputError, OneLineParser
 from sdh_control.config import ControllerConfig
 from sdh_control.grasp_pose import APPROACH_OPENING_RAD
 from sdh_control.sequencer import PHASES
-from sim.loader import one_line
-from sim.config.scenario_config import ScenarioConfig
 from sim.analysis.metrics import item_bounds, run_metrics
-from sim.physics.products import load_inventory, load_product_file
+from sim.cli import InputError, OneLineParser
 from sim.config.run_config import load_config, load_preset, resolve, save_config
+from sim.config.scenario_config import ScenarioConfig
+from sim.loader import one_line
+from sim.physics.products import load_inventory, load_product_file
 from sim.run.scenario import RunResult, run_scenario
 
 __all__ = ["main", "run", "config_of", "summary_text", "build_parser"]

@@ -16,12 +16,12 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence, TextIO
 
-from sim.cli import InputError, OneLineParser
-from sim.loader import one_line
 from sim.batch.results_store import sweep_results
 from sim.batch.sweep_file import load_sweep, shipped_sweeps
 from sim.batch.sweep_runner import SweepInterrupted, run_sweep
 from sim.batch.sweep_table import gqm_table
+from sim.cli import InputError, OneLineParser
+from sim.loader import one_line
 
 __all__ = ["main", "run", "build_parser", "ProgressBar"]
 

@@ -16,10 +16,10 @@ import pybullet as pb
 import pytest
 from matplotlib.path import Path as MplPath
 
-from sdh_control.pick_path import Shake
 import sim.physics.builders as B
-from sim.physics.net_links import NetLinks
+from sdh_control.pick_path import Shake
 from sim.physics.builders import Item, build_product, rest_centre_height
+from sim.physics.net_links import NetLinks
 from sim.physics.products import BallProduct, NetProduct, PendulumProduct, get_product
 from sim.physics.world import World
 from sim.physics.world_config import WorldConfig

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
 from oracles import combined_dynamics, object_mass_matrix
+
 from sdh_control.computed_torque import (
     ComputedTorque,
     CTGains,

@@ -15,8 +15,8 @@ import math
 import numpy as np
 import pybullet as pb
 import pytest
-
 from oracles import point_jacobian
+
 from sdh_control.model import HandModel, PadPoint
 from sim.physics.builders import build_product
 from sim.physics.friction import FrictionModel, FrictionSwitch

@@ -10,9 +10,6 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
-from scipy.linalg import block_diag
-from scipy.spatial.transform import Rotation
-
 from oracles import (
     PLANAR_ROWS,
     contact_rotation,
@@ -23,6 +20,10 @@ from oracles import (
     planar_grasp_matrix_3d,
 )
 from oracles import hand_object_jacobian as hand_object_jacobian_svd
+from scipy.linalg import block_diag
+from scipy.spatial.transform import Rotation
+
+from sdh_control.control_kernels import grip_internal
 from sdh_control.grasp import (
     ForceBounds,
     GraspQuality,
@@ -35,7 +36,6 @@ from sdh_control.grasp import (
     isotropy_3,
     time_above,
 )
-from sdh_control.control_kernels import grip_internal
 from sdh_control.planar_kernels import grasp_pinv, hand_object_jacobian, planar_grasp_matrix
 
 # ----------------------------------------------------------------------------- reference setup

@@ -10,12 +10,12 @@ import math
 import numpy as np
 import pytest
 
-from sdh_control.grasp import force_bounds
 from sdh_control.config import ControllerConfig
-from sim.analysis.metrics import GRASPED_PHASES, item_bounds, run_metrics
-from sim.physics.products import BallProduct, Friction, get_product
-from sim.config.scenario_config import ScenarioConfig
+from sdh_control.grasp import force_bounds
 from sdh_control.sequencer import PHASES
+from sim.analysis.metrics import GRASPED_PHASES, item_bounds, run_metrics
+from sim.config.scenario_config import ScenarioConfig
+from sim.physics.products import BallProduct, Friction, get_product
 from sim.run.scenario import run_scenario
 
 CLI_KEYS = (

@@ -12,8 +12,8 @@ import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
 from oracles import parent_frame_jacobian, parent_frame_motion
+
 from sdh_control.grasp_kinematics import grasp_kinematics
 from sdh_control.model import FINGER_JOINTS, PAD_FRAMES, HandModel, PadPoint
 

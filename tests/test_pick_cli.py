@@ -15,12 +15,12 @@ from pathlib import Path
 
 import pytest
 from PIL import Image
+from user_items import ball_toml
 
 import sim.pick as pick
 from sim.analysis.animate import frame_indices
 from sim.analysis.metrics import run_metrics
 from sim.physics.products import product_ids
-from user_items import ball_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 JSON_KEYS = (

@@ -17,7 +17,6 @@ from sdh_control.placing import TouchdownDetector, fingertip_drop, lowest_palm_z
 from sdh_control.profiles import synchronised_segment
 from sdh_control.sequence_config import SequenceConfig
 from sdh_control.sequencer import PickSequence, Status
-
 from tests.test_sequencer import DT, PALM, ScriptedController, meas
 
 MODEL = HandModel()

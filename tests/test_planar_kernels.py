@@ -7,11 +7,18 @@ import math
 
 import numpy as np
 import pytest
-
 from oracles import parent_frame_jacobian, parent_frame_motion, planar_grasp_matrix_3d, point_drift, point_jacobian
-from sdh_control.model import HandModel, PadPoint
+
 from sdh_control.control_kernels import solve_block_diagonal, wrap_angle
-from sdh_control.planar_kernels import contact_kinematics, grasp_pinv, hand_object_jacobian, planar_grasp_matrix, point_drifts, sphere_centre
+from sdh_control.model import HandModel, PadPoint
+from sdh_control.planar_kernels import (
+    contact_kinematics,
+    grasp_pinv,
+    hand_object_jacobian,
+    planar_grasp_matrix,
+    point_drifts,
+    sphere_centre,
+)
 
 
 @pytest.fixture(scope="module")

@@ -26,8 +26,8 @@ from sim.analysis.animate import (
     phase_spans,
 )
 from sim.analysis.plots import outcome_text, plot_run
-from sim.physics.products import get_product
 from sim.config.scenario_config import ScenarioConfig
+from sim.physics.products import get_product
 from sim.run.scenario import run_scenario
 
 A, B = 0.02858, 0.098  # proximal joints at (-+A, -B) in the palm frame [m]

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from user_items import ball_toml
 
 from sim.physics.products import (
     BallProduct,
@@ -24,7 +25,6 @@ from sim.physics.products import (
     product_from_mapping,
     product_ids,
 )
-from user_items import ball_toml
 
 G = 9.81
 A_MAX = 3.0  # path acceleration of the trajectory [m/s^2]

@@ -5,22 +5,29 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
-import tomllib
 
 import pytest
+import tomllib
+from user_items import ball_toml
 
 import sim.pick as pick
 from sdh_control.computed_torque import CTGains
 from sdh_control.config import ControllerConfig
 from sdh_control.extremum_seeking import ESCParams
 from sdh_control.tactile import SlipFilterParams
-from sim.config.scenario_config import ScenarioConfig
-from sim.physics.products import get_product
 from sim.config.run_config import (
-    PARAMETERS, config_from_mapping, config_to_mapping, load_config, load_preset, presets, resolve, run_key,
+    PARAMETERS,
+    config_from_mapping,
+    config_to_mapping,
+    load_config,
+    load_preset,
+    presets,
+    resolve,
+    run_key,
     save_config,
 )
-from user_items import ball_toml
+from sim.config.scenario_config import ScenarioConfig
+from sim.physics.products import get_product
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 

@@ -13,15 +13,15 @@ import numpy as np
 import pytest
 
 from sdh_control.computed_torque import ComputedTorque, grip_internal_force
-from sdh_control.grasp import force_bounds, internal_force_in_null_space
 from sdh_control.config import ControllerConfig
+from sdh_control.grasp import force_bounds, internal_force_in_null_space
 from sdh_control.grasp_kinematics import grasp_kinematics
 from sdh_control.model import HandModel, PadPoint
 from sdh_control.sequence_config import SequenceConfig
-from sim.analysis.metrics import run_metrics
-from sim.physics.products import get_product, product_ids
-from sim.config.scenario_config import ScenarioConfig
 from sdh_control.sequencer import PHASES
+from sim.analysis.metrics import run_metrics
+from sim.config.scenario_config import ScenarioConfig
+from sim.physics.products import get_product, product_ids
 from sim.run.scenario import run_scenario
 
 NOMINAL = get_product("nominal_ball")

@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 import pytest
-
 from oracles import point_jacobian
+
 from sdh_control.measurement import Measurement
 from sdh_control.model import PAD_FRAMES, HandModel, PadPoint
 from sdh_control.tactile import DISTAL_PAD

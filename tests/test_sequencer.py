@@ -18,14 +18,14 @@ import numpy as np
 import pytest
 
 from sdh_control.grasp_controller import ControllerMode, ControlOutput
+from sdh_control.grasp_pose import grasp_pose
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel
-from sdh_control.grasp_pose import grasp_pose
+from sdh_control.pick_path import PickAndPlacePath, Shake
+from sdh_control.profiles import synchronised_segment
 from sdh_control.sequence_config import SequenceConfig
 from sdh_control.sequencer import PHASES, Phase, PickSequence, Status
 from sdh_control.tactile import PadReading
-from sdh_control.pick_path import PickAndPlacePath, Shake
-from sdh_control.profiles import synchronised_segment
 
 DT = 0.001
 PALM = (0.0, 0.3)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from user_items import ball_toml
 
 import sim.batch.sweep_runner as sweep_mod  # the runner: the tests replace its _execute / run_scenario
 from sdh_control.grasp import gqm_percent, time_above
@@ -25,7 +26,6 @@ from sim.batch.sweep_runner import SweepInterrupted, run_sweep
 from sim.batch.sweep_table import gqm_table
 from sim.config.run_config import resolve, run_key
 from sim.sweep import main as cli_main
-from user_items import ball_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -14,13 +14,13 @@ import math
 import numpy as np
 import pybullet as pb
 import pytest
-
 from oracles import point_jacobian
+
 from sdh_control.computed_torque import ComputedTorque, CTGains, ObjectModel
 from sdh_control.estimation import ObjectEstimator
 from sdh_control.model import HandModel, PadPoint
-from sdh_control.tactile import DISTAL_PAD
 from sdh_control.pick_path import Shake
+from sdh_control.tactile import DISTAL_PAD
 from sim.physics.builders import build_product
 from sim.physics.friction import FrictionSwitch
 from sim.physics.products import get_product

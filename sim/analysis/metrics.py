@@ -18,8 +18,9 @@ from typing import Any
 import numpy as np
 
 from sdh_control.grasp import ForceBounds, force_bounds
+from sdh_control.sequencer import GRASPED_PHASES as _GRASPED
+from sdh_control.sequencer import PHASES, Phase
 from sim.analysis.placing import place_metrics
-from sdh_control.sequencer import GRASPED_PHASES as _GRASPED, PHASES, Phase
 from sim.run.scenario import RunResult
 
 __all__ = ["run_metrics", "peak_by_phase", "item_bounds", "grasped_mask", "json_ready", "GRASPED_PHASES"]

@@ -44,11 +44,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-from sim.loader import shipped_files, one_line
-from sim.config.scenario_config import ScenarioConfig
-from sim.loader import ConfigError, read_toml, suggest
-from sim.physics.products import Product
 from sim.config.run_config import PARAMETERS, check_value, resolve, run_key
+from sim.config.scenario_config import ScenarioConfig
+from sim.loader import ConfigError, one_line, read_toml, shipped_files, suggest
+from sim.physics.products import Product
 
 __all__ = ["SweepRun", "Sweep", "shipped_sweeps", "load_sweep", "sweep_from_mapping"]
 

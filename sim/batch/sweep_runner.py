@@ -22,12 +22,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sim.batch.pool import run_batch
-from sim.config.scenario_config import ScenarioConfig
 from sim.analysis.metrics import grasped_mask, json_ready, run_metrics
+from sim.batch.pool import run_batch
 from sim.batch.results_store import JsonlAppender, check_writable, scan
-from sim.run.scenario import RunResult, run_scenario
 from sim.batch.sweep_file import Sweep, SweepRun
+from sim.config.scenario_config import ScenarioConfig
+from sim.run.scenario import RunResult, run_scenario
 
 __all__ = ["SweepSummary", "SweepInterrupted", "run_sweep"]
 

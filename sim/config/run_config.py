@@ -42,8 +42,15 @@ import numpy as np
 from sdh_control.config import ControllerConfig
 from sdh_control.sequence_config import SequenceConfig
 from sim.config.scenario_config import ScenarioConfig
-from sim.loader import shipped_files, ConfigError, build, coerce, field_hints, read_toml, suggest, to_table, write_toml
-from sim.physics.products import Product, get_product, load_inventory, load_product_file, product_from_mapping, product_to_mapping
+from sim.loader import ConfigError, build, coerce, field_hints, read_toml, shipped_files, suggest, to_table, write_toml
+from sim.physics.products import (
+    Product,
+    get_product,
+    load_inventory,
+    load_product_file,
+    product_from_mapping,
+    product_to_mapping,
+)
 from sim.physics.world_config import WorldConfig
 
 __all__ = [

@@ -22,9 +22,9 @@ from typing import NamedTuple
 import numpy as np
 import pybullet as pb
 
-from sim.physics.products import BallProduct, NetProduct, PendulumProduct, Product
 from sim.physics.net_links import NetLinks
 from sim.physics.planar_body import PlanarBody
+from sim.physics.products import BallProduct, NetProduct, PendulumProduct, Product
 from sim.physics.world import World
 
 __all__ = ["Item", "ItemState", "build_product", "rest_centre_height"]

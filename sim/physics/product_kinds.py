@@ -10,7 +10,15 @@ from typing import ClassVar
 import numpy as np
 
 from sim.physics.product_schema import (
-    Friction, ProductBase, ProductError, Sphere, SphereGroup, as_float, instance, non_negative, positive,
+    Friction,
+    ProductBase,
+    ProductError,
+    Sphere,
+    SphereGroup,
+    as_float,
+    instance,
+    non_negative,
+    positive,
 )
 
 __all__ = ["BallProduct", "PendulumLink", "PendulumProduct", "NetPackage", "NetArrangement", "NetGeometry",

@@ -31,7 +31,13 @@ from typing import Any, Union
 
 from sim.loader import ConfigError, build, read_toml, to_table
 from sim.physics.product_kinds import (
-    BallProduct, NetArrangement, NetGeometry, NetPackage, NetProduct, PendulumLink, PendulumProduct,
+    BallProduct,
+    NetArrangement,
+    NetGeometry,
+    NetPackage,
+    NetProduct,
+    PendulumLink,
+    PendulumProduct,
 )
 from sim.physics.product_schema import Friction, ProductError, Sphere, SphereGroup, UnknownProductError, check_id
 

@@ -30,20 +30,21 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+
 import numpy as np
 
 from sdh_control.grasp_controller import GraspController
-from sdh_control.model import HandModel
 from sdh_control.grasp_pose import APPROACH_OPENING_RAD, grasp_pose
+from sdh_control.model import HandModel
 from sdh_control.sequencer import GRASPED_PHASES, PHASES, PLACING_PHASES, Phase, PickSequence, Status
-from sim.physics.builders import Item, build_product, rest_centre_height
 from sim.config.scenario_config import ScenarioConfig
+from sim.physics.builders import Item, build_product, rest_centre_height
 from sim.physics.friction import FrictionSwitch
-from sim.run.monitor import LOST_BELOW_FINGERTIPS, GraspMonitor
-from sim.run.recorder import Recorder
 from sim.physics.sensors import PadSensors
 from sim.physics.world import World
 from sim.physics.world_config import WorldConfig
+from sim.run.monitor import LOST_BELOW_FINGERTIPS, GraspMonitor
+from sim.run.recorder import Recorder
 
 __all__ = ["RunResult", "run_scenario"]
 
