@@ -135,7 +135,7 @@ class GraspController:
         its pads feel contact, and closes on if it stops feeling it (the item was pushed off it before the other finger arrived). Returns the
         output and whether both fingers touch."""
         c = self.config
-        q, v = meas.q, meas.v
+        q = meas.q
         qf = q[self._fi]
         if self._q_ref is None:
             self._q_ref = qf.copy()
@@ -154,11 +154,17 @@ class GraspController:
                 w = self._close_speed(j)
                 self._q_ref[j] = min(self._q_ref[j] + w * c.dt_s, 1.2)
                 self._q_ref[j + 1] = self._q_ref[1 + j] - w * c.dt_s
-        tau = self.model.gravity(q)[self._fi] + c.close_kp * (self._q_ref - qf) - c.close_kd * v[self._fi]
-        tau = np.clip(tau, -self._effort, self._effort)
+        return self._joint_pd(meas), all(self._stopped)
+
+    def _joint_pd(self, meas: Measurement) -> ControlOutput:
+        """Track ``self._q_ref`` in joint space: gravity compensation plus the closing's PD
+        (``close_kp``, ``close_kd``), clipped to the torque limits; no grasp output."""
+        c = self.config
+        q, v = meas.q, meas.v
+        tau = self.model.gravity(q)[self._fi] + c.close_kp * (self._q_ref - q[self._fi]) - c.close_kd * v[self._fi]
         raw, filt = self._slips(meas)
-        out = ControlOutput(tau, math.nan, raw, filt, self.mass.mass_kg, None, None, math.nan, False)
-        return out, all(self._stopped)
+        return ControlOutput(np.clip(tau, -self._effort, self._effort), math.nan, raw, filt, self.mass.mass_kg,
+                             None, None, math.nan, False)
 
     def _close_speed(self, j: int) -> float:
         """The proximal closing speed of the finger whose proximal joint is ``j`` [rad/s]."""
@@ -171,13 +177,9 @@ class GraspController:
 
     def hold_open(self, meas: Measurement) -> ControlOutput:
         """Keep the fingers where they are (gravity compensated PD), e.g. before closing."""
-        q, v = meas.q, meas.v
         if self._q_ref is None:
-            self._q_ref = q[self._fi].copy()
-        c = self.config
-        tau = self.model.gravity(q)[self._fi] + c.close_kp * (self._q_ref - q[self._fi]) - c.close_kd * v[self._fi]
-        raw, filt = self._slips(meas)
-        return ControlOutput(np.clip(tau, -self._effort, self._effort), math.nan, raw, filt, self.mass.mass_kg, None, None, math.nan, False)
+            self._q_ref = meas.q[self._fi].copy()
+        return self._joint_pd(meas)
 
     # ------------------------------------------------------------------ grasp
     def start_grasp(self, meas: Measurement) -> bool:
@@ -186,10 +188,14 @@ class GraspController:
         est = self.estimator.estimate(meas)
         if not est.valid:
             return False
-        self.x_offset = est.pose - np.array([meas.q[0], meas.q[1], 0.0])
+        self._capture(est, meas.q)
         self._fn_start = meas.grip_force_n
         self._mode = None
         return True
+
+    def _capture(self, est: ObjectEstimate, q: np.ndarray) -> None:
+        """The estimated object pose relative to the palm becomes the desired one."""
+        self.x_offset = est.pose - np.array([q[0], q[1], 0.0])
 
     def grasp(
         self,
@@ -224,16 +230,16 @@ class GraspController:
         c = self.config
         dt = c.dt_s
         raw, filt = self._slips(meas)
-        q, v = meas.q, meas.v
+        q = meas.q
         est = self.estimator.estimate(meas)
         if not est.valid:
             tau = self.model.gravity(q)[self._fi]
             return ControlOutput(tau, self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
         if mode is _LOAD and self._mode is not _LOAD:
             # the item is about to leave the floor: hold it where it sits now
-            self.x_offset = est.pose - np.array([q[0], q[1], 0.0])
+            self._capture(est, q)
         if self._mode is _LOAD and mode is _MOVE:
-            self.x_offset = est.pose - np.array([q[0], q[1], 0.0])
+            self._capture(est, q)
         self._mode = mode
         fn_target = c.constant_force_n if c.constant_force_n is not None else self.esc.fn_ref_n
         if mode is _SQUEEZE:
@@ -241,7 +247,6 @@ class GraspController:
             fn_ref = self._fn_start + r * (fn_target - self._fn_start)
         else:
             fn_ref = fn_target
-        pos_d, vel_d, acc_d = palm_setpoint
         slip_now = max(abs(filt[0]), abs(filt[1]))
         if mode is not _SQUEEZE:
             if slip_now > c.slip_on_m_s:
@@ -250,16 +255,9 @@ class GraspController:
                 # a slip event ends: the item sits elsewhere on the pads; hold it there
                 self.slipping = False
                 self.reanchors += 1
-                self.x_offset = est.pose - np.array([q[0], q[1], 0.0])
-        off = self.x_offset
-        x_d = np.array([pos_d[0] + off[0], pos_d[1] + off[1], off[2]])
-        xdot_d = np.array([vel_d[0], vel_d[1], 0.0])
-        xddot_d = np.array([acc_d[0], acc_d[1], 0.0])
+                self._capture(est, q)
         pose = est.pose if external_position is None else np.array([external_position[0], external_position[1], est.pose[2]])
-        res = self.ct.compute(
-            q, v, est.contacts, pose, est.twist, x_d, xdot_d, xddot_d, fn_ref,
-            carriage_acc=np.array(acc_d), kinematics=est.kinematics, object_mass_kg=self.mass.mass_kg,
-        )
+        res = self._computed_torque(meas, est, pose, palm_setpoint, fn_ref)
         if mode is not _SQUEEZE:
             if c.constant_force_n is None:
                 gamma = c.gamma_load if (mode is _LOAD and probing) else None
@@ -277,6 +275,21 @@ class GraspController:
             est.kinematics.gqm(), self.slipping,
         )
 
+    def _computed_torque(self, meas: Measurement, est: ObjectEstimate, pose: np.ndarray, palm_setpoint,
+                         fn_ref: float) -> CTResult:
+        """The computed-torque law on the object pose ``pose``: the desired pose is the captured
+        offset carried by the palm set-point (position, velocity, acceleration), the palm's
+        acceleration fed to RNEA, the mass estimate as the object's mass."""
+        pos_d, vel_d, acc_d = palm_setpoint
+        off = self.x_offset
+        x_d = np.array([pos_d[0] + off[0], pos_d[1] + off[1], off[2]])
+        xdot_d = np.array([vel_d[0], vel_d[1], 0.0])
+        xddot_d = np.array([acc_d[0], acc_d[1], 0.0])
+        return self.ct.compute(
+            meas.q, meas.v, est.contacts, pose, est.twist, x_d, xdot_d, xddot_d, fn_ref,
+            carriage_acc=np.array(acc_d), kinematics=est.kinematics, object_mass_kg=self.mass.mass_kg,
+        )
+
     # ------------------------------------------------------------------ place
     def place(
         self,
@@ -291,20 +304,13 @@ class GraspController:
         if self.x_offset is None:
             raise RuntimeError("call start_grasp() before place()")
         raw, filt = self._slips(meas)
-        q, v = meas.q, meas.v
+        q = meas.q
         est = self.estimator.estimate(meas)
         fn_ref = float(fn_ref_n)
         if not est.valid:
             tau = self.model.gravity(q)[self._fi]
             return ControlOutput(tau, fn_ref, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
-        pos_d, vel_d, acc_d = palm_setpoint
-        off = self.x_offset
-        x_d = np.array([pos_d[0] + off[0], pos_d[1] + off[1], off[2]])
-        res = self.ct.compute(
-            q, v, est.contacts, est.pose, est.twist, x_d, np.array([vel_d[0], vel_d[1], 0.0]),
-            np.array([acc_d[0], acc_d[1], 0.0]), fn_ref, carriage_acc=np.array(acc_d),
-            kinematics=est.kinematics, object_mass_kg=self.mass.mass_kg,
-        )
+        res = self._computed_torque(meas, est, est.pose, palm_setpoint, fn_ref)
         self.fn_ref_n = fn_ref
         return ControlOutput(res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res, est.kinematics.gqm(), self.slipping)
 
@@ -314,7 +320,7 @@ class GraspController:
         the distal ones the opposite way (the pads keep their orientation), tracked by the
         closing's gravity-compensated PD."""
         c = self.config
-        q, v = meas.q, meas.v
+        q = meas.q
         qf = q[self._fi]
         if self._open_from is None:
             self._open_from = qf.copy()
@@ -325,7 +331,4 @@ class GraspController:
             moved = max(self._q_ref[j] - step, target) - self._q_ref[j]
             self._q_ref[j] += moved
             self._q_ref[j + 1] -= moved
-        tau = self.model.gravity(q)[self._fi] + c.close_kp * (self._q_ref - qf) - c.close_kd * v[self._fi]
-        raw, filt = self._slips(meas)
-        return ControlOutput(np.clip(tau, -self._effort, self._effort), math.nan, raw, filt, self.mass.mass_kg,
-                             None, None, math.nan, False)
+        return self._joint_pd(meas)
