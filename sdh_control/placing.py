@@ -77,20 +77,21 @@ class TouchdownDetector:
         lowering began [m] (the fallback for an item that the fingers hold without the pads
         sliding).
 
-    Call :meth:`update` once per control tick while the palm lowers; ``steady`` says whether
+    The defaults are :class:`~sdh_control.sequence_config.SequenceConfig`'s ``touchdown_*``
+    fields. Call :meth:`update` once per control tick while the palm lowers; ``steady`` says whether
     the lowering has reached its constant speed (before, during the acceleration's
     transient, nothing is detected and the references follow the signals).
     """
 
-    slip_m_s: float = 0.003
-    window_s: float = 0.01
-    hold_s: float = 0.002
-    rise_m: float = 0.001
-    detected_s: float | None = None
-    reason: str | None = None
-    _ref_z: float | None = None
-    _since: float | None = None
-    _history: deque = field(default_factory=deque)  # (t, eta_1,f, eta_2,f) of the last window_s
+    slip_m_s: float
+    window_s: float
+    hold_s: float
+    rise_m: float
+    detected_s: float | None = field(default=None, init=False)
+    reason: str | None = field(default=None, init=False)
+    _ref_z: float | None = field(default=None, init=False, repr=False)
+    _since: float | None = field(default=None, init=False, repr=False)
+    _history: deque = field(default_factory=deque, init=False, repr=False)  # (t, eta_1,f, eta_2,f) of the last window_s
 
     def update(self, t: float, slip_m_s: tuple[float, float], rel_z_m: float, steady: bool) -> bool:
         """Feed one sample at ``t`` [s]: each finger's filtered slip [m/s] and the estimated

@@ -23,6 +23,12 @@ MODEL = HandModel()
 GEOM = MODEL.geometry()
 
 
+def _detector() -> TouchdownDetector:
+    """The detector with the sequence's default thresholds."""
+    c = SequenceConfig()
+    return TouchdownDetector(c.touchdown_slip_m_s, c.touchdown_window_s, c.touchdown_hold_s, c.touchdown_rise_m)
+
+
 # ------------------------------------------------------------------ the detector
 def _feed(det: TouchdownDetector, slip, rel_z=lambda t: -0.2, t_end=2.0, steady=lambda t: t >= 0.1):
     for k in range(int(t_end / DT)):
@@ -35,7 +41,7 @@ def _feed(det: TouchdownDetector, slip, rel_z=lambda t: -0.2, t_end=2.0, steady=
 def test_a_common_slip_step_is_detected_after_hold_s():
     """Both pads' slip steps to 5 mm/s at 1.0 s (above the 3 mm/s change): detected hold_s
     later, to one period."""
-    det = TouchdownDetector()
+    det = _detector()
     t = _feed(det, lambda t: (0.005, 0.005) if t >= 1.0 else (0.0, 0.0))
     assert t == pytest.approx(1.0 + det.hold_s, abs=DT * 1.01) and det.detected_s == t
     assert "slid" in det.reason
@@ -49,20 +55,20 @@ def test_a_common_slip_step_is_detected_after_hold_s():
     lambda t: (-0.012, 0.005) if t >= 1.0 else (0.0, 0.005),  # one pad slides alone (a hanging part tugs)
 ])
 def test_no_touchdown_from_turning_swinging_or_small_slip(slip):
-    assert _feed(TouchdownDetector(), slip) is None
+    assert _feed(_detector(), slip) is None
 
 
 def test_nothing_is_detected_before_the_steady_lowering():
     """Slip steps at 0.5 s but the lowering is steady only from 1.5 s: the window refills from
     then, and a constant slip is no change."""
-    det = TouchdownDetector()
+    det = _detector()
     assert _feed(det, lambda t: (0.02, 0.02) if t >= 0.5 else (0.0, 0.0), steady=lambda t: t >= 1.5) is None
 
 
 def test_the_rise_fallback():
     """No slip; the estimate rises at 20 mm/s relative to the palm from 1.0 s: detected once
     it has risen rise_m (1 mm) above where the steady lowering began, i.e. after 50 ms."""
-    det = TouchdownDetector()
+    det = _detector()
     t = _feed(det, lambda t: (0.0, 0.0), rel_z=lambda t: -0.2 + 0.02 * max(0.0, t - 1.0))
     assert t == pytest.approx(1.0 + det.rise_m / 0.02, abs=1.01 * DT) and "rose" in det.reason
 
