@@ -21,6 +21,7 @@ from sdh_control.grasp import ForceBounds, force_bounds
 from sdh_control.sequencer import GRASPED_PHASES as _GRASPED
 from sdh_control.sequencer import PHASES, Phase
 from sim.analysis.placing import place_metrics
+from sim.physics.world_config import WorldConfig
 from sim.run.scenario import RunResult
 
 __all__ = ["run_metrics", "peak_by_phase", "item_bounds", "grasped_mask", "json_ready", "GRASPED_PHASES"]
@@ -138,7 +139,7 @@ def run_metrics(result: RunResult) -> dict[str, Any]:
             k: (dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v)
             for k, v in dataclasses.asdict(ctl).items()
         },
-        **place_metrics(result, cfg.product.evaluation_mass_kg * 9.81, bounds.fn_max_n),
+        **place_metrics(result, cfg.product.evaluation_mass_kg * -WorldConfig.gravity_m_s2, bounds.fn_max_n),
         "scenario": {
             "load_phase": cfg.sequence.load_phase,
             "excite": cfg.sequence.excite,

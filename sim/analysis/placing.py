@@ -32,7 +32,6 @@ __all__ = ["place_metrics", "lowest_point", "REST_SPEED_M_S", "REST_WINDOW_S", "
 
 REST_SPEED_M_S = 0.01  # "at rest": no sphere faster than this ...
 REST_WINDOW_S = 0.05  # ... over the run's last 50 ms
-_G = 9.81
 
 #: the keys :func:`place_metrics` returns
 PLACE_KEYS = ("placed", "place_reason", "touchdown_true_s", "touchdown_detected_s", "touchdown_delay_s",

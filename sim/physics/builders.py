@@ -26,6 +26,7 @@ from sim.physics.net_links import NetLinks
 from sim.physics.planar_body import PlanarBody
 from sim.physics.products import BallProduct, NetProduct, PendulumProduct, Product
 from sim.physics.world import World
+from sim.physics.world_config import WorldConfig
 
 __all__ = ["Item", "ItemState", "build_product", "rest_centre_height"]
 
@@ -35,7 +36,7 @@ __all__ = ["Item", "ItemState", "build_product", "rest_centre_height"]
 #: rest is margin for the bag's drops into the net; see :func:`_check_link_step`).
 LINK_TENSION_FACTOR = 4.0
 
-_G = 9.81
+_G = -WorldConfig.gravity_m_s2  # [m/s^2]
 
 
 class ItemState(NamedTuple):
