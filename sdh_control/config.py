@@ -76,6 +76,10 @@ class ControllerConfig:
         mass_rate_load 150 it holds the 0.5 kg ball (peak f_n,ref 7.8 N < its f_n,max 11.5 N)
         and keeps the nominal ball at 5.72 N (< 5.74 N); off, the nominal ball peaks at
         4.1 N but the 0.5 kg ball is lost (docs/results.md).
+    memory_descent: with a product memory (:func:`sdh_control.memory.start_config`, eq. M1),
+        the next pick's initial reference is this fraction of the reference the last pick's
+        transport ended with [-] (below 1: each repeat probes lower; 1: the thesis' "final
+        reference applied at the start").
     """
 
     kp: float = CTGains.kp
@@ -107,6 +111,7 @@ class ControllerConfig:
     close_kp: float = 8.0
     close_kd: float = 0.06
     load_mass_always: bool = True
+    memory_descent: float = 0.8
 
     def __post_init__(self) -> None:
         for name, f in self.__dataclass_fields__.items():  # types first: "100" is no gain, "no" no flag
@@ -132,6 +137,7 @@ class ControllerConfig:
             require_positive(getattr(self, name), name)
         require_nonnegative(self.close_margin_rad, "close_margin_rad")
         require_nonnegative(self.leak_per_s, "leak_per_s")
+        require_positive(self.memory_descent, "memory_descent")
         require_positive(self.secure_s, "secure_s")
         if self.feedforward_margin is not None:
             require_positive(self.feedforward_margin, "feedforward_margin")

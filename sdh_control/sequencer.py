@@ -121,10 +121,8 @@ class SequenceTick(NamedTuple):
     phase: the phase this tick's output belongs to (a phase that starts on this tick, e.g.
         the squeeze once both pads touch, shows from the next tick on).
     mode: the controller mode used.
-    setpoint: the palm's :class:`~sdh_control.trajectory.PalmSetpoint` (position [m], velocity
-        [m/s], acceleration [m/s^2]).
-    output: the controller's output (its ``tau_nm`` go to the fingers); None with
-        ``Status.DONE``, where the controller is not called.
+    setpoint: the palm's :class:`~sdh_control.trajectory.PalmSetpoint` (position [m], velocity [m/s], acceleration [m/s^2]).
+    output: the controller's output (its ``tau_nm`` go to the fingers); None with ``Status.DONE`` (not called).
     status: RUNNING, or how the sequence ended on this tick.
     lost_at_s: with LOST or NO_GRASP, when the item was lost [s].
     reason: with LOST or NO_GRASP, one line saying why.
@@ -192,6 +190,13 @@ class PickSequence:
     @property
     def phase_starts(self) -> dict[str, float]:
         return {p.value: t for p, t in self._starts.items()}
+
+    @property
+    def fn_transport_end_n(self) -> float | None:
+        """The reference the transport ended with [N] (held while lowering; without placing, the hold's
+        last once done); None before, or after a loss (:class:`~sdh_control.memory.ProductMemory`)."""
+        fn = self._fn_hold if self.phase in _PLACE_STEP else (self.controller.fn_ref_n if self.status is Status.DONE else math.nan)
+        return fn if self.status in (Status.RUNNING, Status.DONE, Status.NOT_PLACED) and math.isfinite(fn) else None
 
     @property
     def trajectory(self) -> PalmTrajectory | None:
@@ -382,9 +387,8 @@ class PickSequence:
 
 
 def _palm_plan(cfg: SequenceConfig, t0: float, start: tuple[float, float]) -> tuple[PalmTrajectory, dict[Phase, float], float]:
-    """The palm's motion after the squeeze (or the tugs): [load lift, pause] [shake] path
-    [hold], back to back (the placing phases plan their own motions as they begin); returns it, the start time of each phase and the end of the lift
-    (-1 without one) [s]."""
+    """The palm's motion after the squeeze (or the tugs): [load lift, pause] [shake] path [hold], back to back
+    (placing plans its own); returns it, the start time of each phase and the end of the lift (-1 without one) [s]."""
     segments = []
     starts: dict[Phase, float] = {}
     t = t0

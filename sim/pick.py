@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from sdh_control.config import ControllerConfig
+from sdh_control.memory import ProductMemory
 from sdh_control.grasp_pose import APPROACH_OPENING_RAD
 from sdh_control.sequencer import PHASES
 from sim.analysis.bound_flags import exceeded_bounds
@@ -29,11 +30,13 @@ from sim.physics.products import load_inventory, load_product_file
 from sim.progress import SimTimeBar, progress_bar, wrote
 from sim.run.scenario import RunResult, planned_sim_time_s, run_scenario
 
-__all__ = ["main", "run", "config_of", "summary_text", "build_parser", "SimulationFailed", "MAX_FPS"]
+__all__ = ["main", "run", "run_repeated", "config_of", "summary_text", "build_parser", "SimulationFailed", "MAX_FPS"]
 
 #: the most animation frames per second: beyond a 120 Hz display's rate frames only cost
 #: memory (1e9 fps asked for 12 GiB)
 MAX_FPS = 120.0
+#: most picks of one --repeat
+MAX_REPEAT = 20
 
 
 class SimulationFailed(RuntimeError):
@@ -81,6 +84,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write an animation of the run (.gif, or .mp4 with the ffmpeg of imageio-ffmpeg)")
     p.add_argument("--fps", type=float, default=25.0, help="animation frames per second (default 25)")
     p.add_argument("--quiet", action="store_true", help="no progress and no summary")
+    p.add_argument("--repeat", type=int, default=1, metavar="N",
+                   help=f"pick the item N times (at most {MAX_REPEAT}), each pick starting from what the one "
+                        "before learned (product memory, thesis 7-2; sdh_control.memory); the later picks are "
+                        "the JSON's 'repeats' (default 1)")
     return p
 
 
@@ -122,20 +129,34 @@ def config_of(
     return resolve(params, base=None if config is None else load_config(config))
 
 
-def run(*, save_config_to: Path | None = None, progress=None, progress_for=None, **options) -> RunResult:
+def run(*, save_config_to: Path | None = None, progress=None, progress_for=None, memory: ProductMemory | None = None,
+        **options) -> RunResult:
     """Run the configuration of :func:`config_of` (same keywords); with ``save_config_to``,
     first write it there (a new file). ``progress`` is called with the simulated time [s]
     (:func:`sim.run.scenario.run_scenario`); ``progress_for(config)``, if given, makes it once
-    the configuration is resolved (the CLI's bar, whose total is the run's planned time)."""
+    the configuration is resolved (the CLI's bar, whose total is the run's planned time).
+    ``memory``: start the controller from an earlier pick's product memory (eq. M1)."""
     cfg = config_of(**options)
     if save_config_to is not None:
         save_config(cfg, save_config_to)
     if progress_for is not None:
         progress = progress_for(cfg)
     try:
-        return run_scenario(cfg, progress=progress)
+        return run_scenario(cfg, progress=progress, memory=memory)
     except Exception as exc:  # noqa: BLE001 - e.g. pybullet.error: the simulation's fault, not the input's
         raise SimulationFailed(f"the simulation failed: {type(exc).__name__}: {one_line(exc)}") from exc
+
+
+def run_repeated(*, repeat: int, save_config_to: Path | None = None, **options) -> list[RunResult]:
+    """``repeat`` picks of the same configuration (:func:`run`'s keywords), each starting from the
+    product memory the pick before it left (thesis 7-2); a pick that was not held learned
+    nothing, and the next starts afresh."""
+    if type(repeat) is not int or not 1 <= repeat <= MAX_REPEAT:
+        raise InputError(f"--repeat must be an integer from 1 to {MAX_REPEAT}, got {repeat!r}")
+    results = [run(save_config_to=save_config_to, **options)]
+    while len(results) < repeat:
+        results.append(run(memory=results[-1].memory, **options))
+    return results
 
 
 def summary_text(metrics: dict[str, Any]) -> str:
@@ -182,6 +203,14 @@ def summary_text(metrics: dict[str, Any]) -> str:
                                                                     key=lambda kv: PHASES.index(kv[0]))) + " s",
         f"time           sim {f('sim_time_s')} s, wall {f('wall_time_s')} s, real-time factor {f('real_time_factor')}",
     ]
+    for k, rep in enumerate(metrics.get("repeats", ()), start=2):
+        rf = lambda key: "n/a" if rep.get(key) is None else f"{rep[key]:.2f}"  # noqa: E731
+        state = "DIVERGED" if rep["diverged"] else ("held" if rep["held"] else "LOST")
+        if rep.get("placed") is not None:
+            state += ", placed" if rep["placed"] else ", not placed"
+        lines.append(f"pick {k:<9d} {state}; from memory f_n,ref {rep['controller']['fn_init_n']:.2f} N, "
+                     f"mass {rep['controller']['nominal']['mass_kg']:.3f} kg; peak measured {rf('fn_measured_peak_n')} N, "
+                     f"final f_n,ref {rf('fn_ref_final_n')} N")
     return "\n".join(lines)
 
 
@@ -190,6 +219,8 @@ def _check_finite(args: argparse.Namespace) -> None:
         v = getattr(args, name)
         if v is not None and not math.isfinite(v):
             raise InputError(f"--{name.replace('_', '-')} must be a finite number, got {v}")
+    if not 1 <= args.repeat <= MAX_REPEAT:
+        raise InputError(f"--repeat must be an integer from 1 to {MAX_REPEAT}, got {args.repeat}")
     if not 0 < args.fps <= MAX_FPS:
         raise InputError(f"--fps must be in (0, {MAX_FPS:g}], got {args.fps:g}")
     if args.json is not None and args.json != "-":
@@ -244,8 +275,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         def progress_for(cfg: ScenarioConfig) -> SimTimeBar:
             bars.append(SimTimeBar(planned_sim_time_s(cfg), desc=cfg.product.product_id))
             return bars[-1]
-        result = run(
-            config=args.config, save_config_to=args.save_config, product=args.product,
+        results = run_repeated(
+            repeat=args.repeat, config=args.config, save_config_to=args.save_config, product=args.product,
             product_file=args.product_file, gamma=args.gamma, kp=args.kp, kd=args.kd, fn_init=args.fn_init,
             constant_force=args.constant_force, excite=True if args.excite else None,
             load_phase=False if args.no_load_phase else None, place=False if args.no_place else None,
@@ -254,8 +285,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             gentle_close=True if args.gentle_close else None, sensor=args.sensor,
             progress_for=None if args.quiet else progress_for,
         )
-        for bar in bars:
-            bar(result.sim_time_s)
+        result = results[0]
+        for bar, res in zip(bars, results):
+            bar(res.sim_time_s)
             bar.close(finished=True)
     except KeyboardInterrupt:
         for bar in bars:
@@ -273,6 +305,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {safe_text(msg)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     metrics = run_metrics(result)
+    if len(results) > 1:
+        metrics["repeats"] = [run_metrics(r) for r in results[1:]]
     if args.json is not None:
         text = json.dumps(metrics, indent=2, sort_keys=True)
         if args.json == "-":
@@ -314,9 +348,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             wrote(args.animate, "animation")
     if not args.quiet and args.json != "-":
         print(summary_text(metrics))
-    if result.diverged and (args.quiet or args.json == "-"):
-        print(f"diverged: {result.diverged_reason}", file=sys.stderr)  # the summary says it otherwise
-    return EXIT_DIVERGED if result.diverged else 0
+    bad = next((r for r in results if r.diverged), None)
+    if bad is not None and (args.quiet or args.json == "-" or bad is not result):
+        print(f"diverged: {bad.diverged_reason}", file=sys.stderr)  # the summary says it otherwise
+    return EXIT_DIVERGED if bad is not None else 0
 
 
 if __name__ == "__main__":

@@ -93,10 +93,12 @@ def _bad_inputs(tmp: Path) -> list[tuple[list[str], str]]:
         (["--plot", str(tmp / "d.png")], "is a directory"),
         (["--fps", "0"], "--fps"),
         (["--no-such-option"], "--no-such-option"),
+        (["--repeat", "0"], "--repeat"),
+        (["--repeat", "21"], "--repeat"),
     ]
 
 
-@pytest.mark.parametrize("case", range(15))
+@pytest.mark.parametrize("case", range(17))
 def test_bad_input_exit_2_one_line(case, tmp_path, capsys):
     argv, token = _bad_inputs(tmp_path)[case]
     assert pick.main(argv) == 2

@@ -153,6 +153,9 @@ def run_metrics(result: RunResult) -> dict[str, Any]:
         "penetration_peak_m": _finite_stat(s["pen_max"], np.max),
         "mass_estimate_final_kg": float(s["mass_est"][grasped][-1]) if grasped.any() else None,
         "reanchors": int(result.reanchors),
+        # what the pick learned for the next pick of the item (eq. M1); None unless held
+        "memory_mass_kg": None if result.memory is None else result.memory.mass_kg,
+        "memory_fn_ref_n": None if result.memory is None else result.memory.fn_ref_n,
         # the sequence records a planned phase's start when it plans it: only those reached
         "phases": {k: v for k, v in result.phases.items() if v <= result.sim_time_s},
         "friction": {"mu_static": fr.mu_static, "mu_kinetic": fr.mu_kinetic},

@@ -32,6 +32,7 @@ is fed back to the controller as an external position measurement
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -39,6 +40,7 @@ import numpy as np
 
 from sdh_control.grasp_controller import GraspController
 from sdh_control.grasp_pose import APPROACH_OPENING_RAD, grasp_pose
+from sdh_control.memory import ProductMemory, start_config
 from sdh_control.model import HandModel
 from sdh_control.sequencer import GRASPED_PHASES, PHASES, PLACING_PHASES, Phase, PickSequence, Status
 from sim.config.run_config import run_key
@@ -64,7 +66,9 @@ class RunResult:
 
     ``touchdown_detected_s``: when the sequence felt the touch-down (None without one);
     ``place_reason``: why the placing ended without a release (``Status.NOT_PLACED``);
-    ``place_box``: the place box's inner x range and floor height (x_min, x_max, floor_z) [m].
+    ``place_box``: the place box's inner x range and floor height (x_min, x_max, floor_z) [m];
+    ``memory``: what the pick learned for the next one (:class:`sdh_control.memory.ProductMemory`;
+    None unless the item was held to the place).
     """
 
     config: ScenarioConfig
@@ -83,6 +87,7 @@ class RunResult:
     touchdown_detected_s: float | None = None
     place_reason: str | None = None
     place_box: tuple[float, float, float] | None = None
+    memory: ProductMemory | None = None
 
 
 def planned_sim_time_s(config: ScenarioConfig) -> float:
@@ -95,14 +100,20 @@ def planned_sim_time_s(config: ScenarioConfig) -> float:
 
 def run_scenario(
     config: ScenarioConfig, *, world_config: WorldConfig | None = None, progress=None, time_stages: bool = False,
+    memory: ProductMemory | None = None,
 ) -> RunResult:
     """Run one pick and place; never raises for a lost item or a diverging simulation.
 
     ``progress``, if given, is called with the simulated time every 1000 steps.
     ``time_stages`` accumulates the wall time of each stage of the loop (sense, friction,
     control, actuate, physics step, monitor, record) into ``RunResult.stage_times_s``.
+    ``memory``: what an earlier pick of the same item learned; the controller starts from it
+    (:func:`sdh_control.memory.start_config`, eq. M1) and ``RunResult.config`` is the
+    configuration that ran.
     """
     wall0 = time.perf_counter()
+    if memory is not None:
+        config = dataclasses.replace(config, controller=start_config(config.controller, memory))
     product = config.product
     model = HandModel()
     pose = grasp_pose(model.geometry(), product.grip_radius_m)
@@ -125,7 +136,7 @@ def run_scenario(
         palm = pose.palm_xz((centre[0], centre[2]))
         world.place_carriage(palm)
         world.reset_clock()
-        return _run(config, world, item, model, palm, wall0, progress, time_stages)
+        return _run(config, world, item, model, palm, wall0, progress, time_stages, memory)
     finally:
         world.close()
 
@@ -141,7 +152,7 @@ def _tactile_system(config: ScenarioConfig, start_s: float) -> TactileSystem | N
 
 def _run(
     config: ScenarioConfig, world: World, item: Item, model: HandModel, palm_start: tuple[float, float],
-    wall0: float, progress, time_stages: bool,
+    wall0: float, progress, time_stages: bool, memory: ProductMemory | None = None,
 ) -> RunResult:
     seq_cfg = config.sequence
     sensors = PadSensors(world, item.radius_of, tactile=_tactile_system(config, world.time_s))
@@ -238,4 +249,5 @@ def _run(
         reanchors=sequence.controller.reanchors, stage_times_s=stages if time_stages else {},
         touchdown_detected_s=None if td is None else td.detected_s, place_reason=place_reason,
         place_box=(box.centre_x_m - 0.5 * box.length_m, box.centre_x_m + 0.5 * box.length_m, box.floor_z_m),
+        memory=ProductMemory.learn(sequence, memory) if held else None,
     )
