@@ -7,6 +7,7 @@ from functools import cached_property
 
 from sdh_control.computed_torque import CTGains, ObjectModel
 from sdh_control.extremum_seeking import ESCParams
+from sdh_control.grasp_pose import APPROACH_OPENING_RAD
 from sdh_control.tactile import SlipFilterParams
 from sdh_control.validation import require_bool, require_nonnegative, require_positive, require_real
 
@@ -36,7 +37,8 @@ class ControllerConfig:
     nominal: the controller's own object model (never the true item).
     compensate_finger_squeeze: see :class:`~sdh_control.computed_torque.ComputedTorque`.
     reference_is_total_normal: the reference is the pads' total normal force, the load's
-        share included (see :class:`~sdh_control.computed_torque.ComputedTorque`).
+        share included (eq. RF1, see :class:`~sdh_control.computed_torque.ComputedTorque`;
+        the default since 2026-12-18, False: the thesis' squeeze-only reference).
     slip_gate_drop_m: if set, the slip raises the reference only while the item sits more
         than this far below its desired height (pose error ``e_z < -slip_gate_drop_m``) [m]:
         the friction is short of the load. A pad that rolls on an item the fingers push up
@@ -62,8 +64,8 @@ class ControllerConfig:
         its fast speed).
     close_clearance_rad: if set, the gentle closing (:func:`sdh_control.closing.gentle_close_speed`,
         eq. C2): how far the approach opened the fingers beyond its planned grasp [rad]
-        (:data:`sdh_control.grasp_pose.APPROACH_OPENING_RAD` for the shipped approach); None:
-        the constant ``close_speed_rad_s``.
+        (default :data:`sdh_control.grasp_pose.APPROACH_OPENING_RAD`, the shipped approach's,
+        since 2026-12-18); None: the constant ``close_speed_rad_s`` (the thesis').
     close_slow_rad_s: the gentle closing's speed near the expected contact [rad/s].
     close_approach_tau_s: the gentle closing's slow-down time constant [s].
     close_margin_rad: the gentle closing's contact uncertainty ``r_u`` [rad]: the last part
@@ -96,7 +98,7 @@ class ControllerConfig:
     rate_hz: float = SlipFilterParams.rate_hz
     nominal: ObjectModel = field(default_factory=ObjectModel)
     compensate_finger_squeeze: bool = True
-    reference_is_total_normal: bool = False
+    reference_is_total_normal: bool = True
     slip_gate_drop_m: float | None = None
     slip_gate_rising: bool = False
     slip_gate_signed: bool = False
@@ -104,7 +106,7 @@ class ControllerConfig:
     leak_per_s: float = 0.0
     secure_s: float = 0.1
     close_speed_rad_s: float = 0.6
-    close_clearance_rad: float | None = None
+    close_clearance_rad: float | None = APPROACH_OPENING_RAD
     close_slow_rad_s: float = 0.05
     close_approach_tau_s: float = 0.15
     close_margin_rad: float = 0.02

@@ -209,8 +209,9 @@ def build(cls: type, table: Mapping[str, Any], *, prefix: str | None = None,
 
 def to_table(obj: Any, *, exclude: typing.Collection[str] = ()) -> dict[str, Any]:
     """A dataclass as TOML-ready tables: its init fields, nested dataclasses as tables,
-    tuples as lists, ``None`` left out (it reads back as the field's default, which for
-    every optional field here is ``None``)."""
+    tuples as lists; ``None`` left out where it is the field's default (it reads back as
+    that), else written ``"none"`` (an optional field whose default is set, e.g. the gentle
+    closing's clearance)."""
     out: dict[str, Any] = {}
     for f in dataclasses.fields(obj):
         if not f.init or f.name in exclude:
@@ -218,6 +219,8 @@ def to_table(obj: Any, *, exclude: typing.Collection[str] = ()) -> dict[str, Any
         value = _plain(getattr(obj, f.name))
         if value is not None:
             out[f.name] = value
+        elif f.default is not None and f.default is not dataclasses.MISSING:
+            out[f.name] = "none"
     return out
 
 

@@ -58,9 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fn-init", type=float, help=f"initial reference gripping force [N] (default {ControllerConfig.fn_init_n:g})")
     p.add_argument("--constant-force", type=float, metavar="N", help="no high level: hold this reference [N]")
     p.add_argument("--excite", action="store_true", help="shake before transport (thesis 6-4)")
-    p.add_argument("--gentle-close", action="store_true",
-                   help="close fast, then slowly near the expected contact (close_clearance_rad = the approach's "
-                        f"opening {APPROACH_OPENING_RAD:g} rad; sdh_control.closing)")
+    p.add_argument("--gentle-close", action=argparse.BooleanOptionalAction, default=None,
+                   help="close fast, then slowly near the expected contact (the default: close_clearance_rad = the "
+                        f"approach's opening {APPROACH_OPENING_RAD:g} rad; sdh_control.closing); --no-gentle-close: "
+                        f"at a constant {ControllerConfig.close_speed_rad_s:g} rad/s (the thesis')")
     p.add_argument("--no-load-phase", action="store_true", help="no slow lift-off before transport")
     p.add_argument("--no-place", action="store_true",
                    help="do not place the item: hold it above the place box (the pick before placing)")
@@ -282,7 +283,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             load_phase=False if args.no_load_phase else None, place=False if args.no_place else None,
             thesis=args.thesis, preset=args.preset, mu_static=args.mu_static,
             mu_kinetic=args.mu_kinetic, dt=args.dt, ground_truth=True if args.ground_truth else None,
-            gentle_close=True if args.gentle_close else None, sensor=args.sensor,
+            gentle_close=args.gentle_close, sensor=args.sensor,
             progress_for=None if args.quiet else progress_for,
         )
         result = results[0]

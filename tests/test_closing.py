@@ -82,9 +82,11 @@ def test_controller_follows_the_law_without_contact() -> None:
     assert slow_down_travel(C, FAST, SLOW, TAU, RU)[0] < s < C - RU
 
 
-def test_default_is_the_constant_speed() -> None:
+def test_default_is_the_gentle_closing_from_the_approach_opening() -> None:
+    from sdh_control.grasp_pose import APPROACH_OPENING_RAD
+
     cfg = ControllerConfig()
-    assert cfg.close_clearance_rad is None
+    assert cfg.close_clearance_rad == APPROACH_OPENING_RAD == 0.25
     assert (cfg.close_slow_rad_s, cfg.close_approach_tau_s, cfg.close_margin_rad) == (SLOW, TAU, RU)
 
 

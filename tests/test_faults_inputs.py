@@ -159,7 +159,7 @@ def test_a_nan_state_is_diverged_in_a_sweep(monkeypatch):
 
 
 def test_a_simulation_that_raises_is_diverged_not_bad_input(monkeypatch, capsys):
-    def boom(config, progress=None):
+    def boom(config, progress=None, memory=None):
         raise RuntimeError("pybullet went away")
 
     monkeypatch.setattr(pick_mod, "run_scenario", boom)

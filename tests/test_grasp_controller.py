@@ -94,7 +94,7 @@ def test_close_advances_reference_and_stops_finger_on_contact(hand):
 
 
 def test_close_proximal_reference_is_capped(hand):
-    cfg = ControllerConfig(close_speed_rad_s=50.0)  # 0.025 rad per tick
+    cfg = ControllerConfig(close_speed_rad_s=50.0, close_clearance_rad=None)  # constant: 0.025 rad per tick
     ctl = GraspController(hand, cfg)
     q = Q_GRASP.copy()
     q[2:] = [1.1, 0.0, 1.1, 0.0]

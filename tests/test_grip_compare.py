@@ -21,10 +21,12 @@ def test_the_limit_is_f_n_max_or_above_it_1_15_times_the_oracle() -> None:
 
 
 def test_rows_for_every_item_and_controller_and_the_oracle(monkeypatch) -> None:
-    seen = []
+    seen, picked = [], []
 
-    def fake(config):
+    def fake(job):
+        config, picks = job
         seen.append(config)
+        picked.append(picks)
         c = config.controller
         peak = 5.0 if c.constant_force_n is None else 1.3 * c.constant_force_n
         return {"held": c.constant_force_n is None or c.constant_force_n > 2.0, "placed": True,
@@ -42,6 +44,13 @@ def test_rows_for_every_item_and_controller_and_the_oracle(monkeypatch) -> None:
     assert by["constant f_n,min,stat"]["held"] is True and by["defaults"]["peak_over_oracle"] == pytest.approx(5.0 / 3.47)
     assert by["oracle (constant)"]["peak_over_limit"] == pytest.approx(3.52 / 5.7375)
     assert seen[2].controller.gamma == 50.0 and seen[2].sequence.load_phase is True  # the thesis' ESC, our pick
+    names = list(CONTROLLERS)
+    prev, new = seen[names.index("previous defaults")].controller, seen[names.index("defaults")].controller
+    assert (prev.reference_is_total_normal, prev.close_clearance_rad) == (False, None)
+    assert (new.reference_is_total_normal, new.close_clearance_rad) == (True, 0.25)
+    # the memory row is the second of two picks of the defaults; every other row one pick
+    assert picked == [2 if n == "defaults with memory" else 1 for n in names]
+    assert seen[names.index("defaults with memory")] == seen[names.index("defaults")]
 
 
 def test_table_counts_and_medians_over_held_items() -> None:

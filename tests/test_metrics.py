@@ -28,8 +28,10 @@ CLI_KEYS = (
 
 @pytest.fixture(scope="module")
 def short_run():
-    """The nominal ball at a constant 1.0 N: lost early in the lift (about 1.2 s simulated)."""
-    cfg = ScenarioConfig(product=get_product("nominal_ball"), controller=ControllerConfig(constant_force_n=1.0))
+    """The nominal ball at a constant 1.0 N: lost early in the lift (about 1.2 s simulated); the
+    closing at the constant 0.6 rad/s (not the default gentle closing), whose touch is checked."""
+    cfg = ScenarioConfig(product=get_product("nominal_ball"),
+                         controller=ControllerConfig(constant_force_n=1.0, close_clearance_rad=None))
     return run_scenario(cfg)
 
 

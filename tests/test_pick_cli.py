@@ -224,10 +224,13 @@ def test_numerical_failure_is_not_bad_input(capsys):
 def test_gentle_close_sets_the_clearance_to_the_approach_opening():
     from sdh_control.grasp_pose import APPROACH_OPENING_RAD
 
-    assert pick.config_of().controller.close_clearance_rad is None  # default: the constant speed
+    assert pick.config_of().controller.close_clearance_rad == APPROACH_OPENING_RAD  # default: gentle
     assert pick.config_of(gentle_close=True).controller.close_clearance_rad == APPROACH_OPENING_RAD
-    ns = pick.build_parser().parse_args(["--gentle-close"])
-    assert ns.gentle_close is True
+    assert pick.config_of(gentle_close=False).controller.close_clearance_rad is None  # the constant speed
+    assert pick.config_of(thesis=True).controller.close_clearance_rad is None
+    assert pick.build_parser().parse_args(["--gentle-close"]).gentle_close is True
+    assert pick.build_parser().parse_args(["--no-gentle-close"]).gentle_close is False
+    assert pick.build_parser().parse_args([]).gentle_close is None
 
 
 def test_summary_shows_the_peaks_by_phase(full_cli):
@@ -295,7 +298,7 @@ def test_parquet_series_round_trips(full_cli, tmp_path):
 
 
 def test_summary_flags_every_bound_exceeded(full_cli):
-    """The nominal ball's measured peak (and its grip while placing) exceed f_n,max 5.74 N; the
+    """The nominal ball's grip while placing exceeds f_n,max 5.74 N (its reference too); the
     summary says so, with the numbers of the metrics."""
     from sim.analysis.bound_flags import exceeded_bounds
 
@@ -306,7 +309,7 @@ def test_summary_flags_every_bound_exceeded(full_cli):
     assert len(flags) == len(expected) + (m["fn_ref_final_n"] < m["fn_min_kinetic_n"])
     assert expected  # this run does exceed f_n,max: the check is not vacuous
     text = pick.summary_text(m)
-    assert "BOUNDS EXCEEDED" in text and f"{m['fn_measured_peak_n']:.2f} N > f_n,max {m['fn_max_n']:.2f} N" in text
+    assert "BOUNDS EXCEEDED" in text and all(f"{m[k]:.2f} N > f_n,max {m['fn_max_n']:.2f} N" in text for k in expected)
     ok = dict(m, fn_ref_peak_n=1.0, fn_measured_peak_n=1.0, place_grip_peak_n=1.0, fn_ref_final_n=m["fn_max_n"])
     assert exceeded_bounds(ok) == [] and "BOUNDS" not in pick.summary_text(ok)
     assert "phase starts" in text

@@ -47,7 +47,8 @@ def test_the_thesis_preset_is_data():
     assert "thesis" in presets()
     assert load_preset("thesis") == {
         "scenario": {},
-        "controller": {"gamma": 50.0, "kp": 100.0, "kd": 500.0, "mass_rate": 0.0, "mass_rate_load": 0.0},
+        "controller": {"gamma": 50.0, "kp": 100.0, "kd": 500.0, "mass_rate": 0.0, "mass_rate_load": 0.0,
+                       "reference_is_total_normal": False, "close_clearance_rad": None},
         "sequence": {"load_phase": False, "place": False},
     }
     t = resolve({"thesis": True})
@@ -57,8 +58,9 @@ def test_the_thesis_preset_is_data():
     # explicit values win over the preset, and the rest is the defaults
     e = resolve({"thesis": True, "gamma": 70, "load_phase": True})
     assert (e.controller.gamma, e.sequence.load_phase, e.controller.kp) == (70.0, True, 100.0)
-    assert dataclasses.replace(e.controller, gamma=50.0, mass_rate=0.0, mass_rate_load=0.0) == dataclasses.replace(
-        ControllerConfig(), gamma=50.0, mass_rate=0.0, mass_rate_load=0.0)
+    thesis_law = dict(gamma=50.0, mass_rate=0.0, mass_rate_load=0.0, reference_is_total_normal=False,
+                      close_clearance_rad=None)
+    assert dataclasses.replace(e.controller, **thesis_law) == dataclasses.replace(ControllerConfig(), **thesis_law)
     with pytest.raises(ValueError, match=r"unknown preset 'thesys' \(did you mean 'thesis'\?\)"):
         resolve({"preset": "thesys"})
 

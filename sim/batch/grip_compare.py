@@ -5,8 +5,10 @@ limit and its oracle (:mod:`sim.batch.oracle`).
 Controllers (:data:`CONTROLLERS`): the constant references f_n,min,stat and f_n,min,kin of the
 true item (baselines that know the item's mass and friction, eq. 4-12 and 4-13), the thesis'
 extremum seeking (the ``thesis`` preset, with the load phase and placing of our pick so that
-every row runs the same pick), our defaults, the defaults with the gentle closing, and the
-``gated_probe`` research preset; and the oracle's own pick.
+every row runs the same pick), the previous defaults (the ``previous_defaults`` preset: the
+squeeze-only reference and the constant-speed closing), our defaults, our defaults with the
+product memory (the second of two picks, eq. M1), and the ``gated_probe`` research preset; and
+the oracle's own pick.
 
 Per row: held, the measured grip's peak from first contact to the end
 (:func:`sim.analysis.metrics.peak_from_first_contact`: the close and the release included),
@@ -21,7 +23,6 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from sdh_control.grasp import ForceBounds
-from sdh_control.grasp_pose import APPROACH_OPENING_RAD
 from sim.analysis.metrics import config_bounds, peak_from_first_contact, run_metrics
 from sim.batch.oracle import OracleResult, find_oracles
 from sim.batch.pool import failure_reason, run_batch
@@ -29,7 +30,7 @@ from sim.config.run_config import resolve
 from sim.config.scenario_config import ScenarioConfig
 from sim.run.scenario import run_scenario
 
-__all__ = ["CONTROLLERS", "RANDOM_CONTROLLERS", "random_experiment", "ORACLE_LIMIT_FACTOR", "item_limit", "compare_grips", "grip_table", "grip_figure",
+__all__ = ["CONTROLLERS", "MEMORY_PICKS", "RANDOM_CONTROLLERS", "random_experiment", "ORACLE_LIMIT_FACTOR", "item_limit", "compare_grips", "grip_table", "grip_figure",
            "grip_experiment"]
 
 #: where the oracle is above f_n,max, the limit is this factor times the oracle [-]
@@ -40,12 +41,15 @@ CONTROLLERS: dict[str, Callable[[ForceBounds], dict[str, Any]]] = {
     "constant f_n,min,stat": lambda b: {"constant_force_n": b.fn_min_static_n},
     "constant f_n,min,kin": lambda b: {"constant_force_n": b.fn_min_kinetic_n},
     "thesis ESC": lambda b: {"thesis": True, "load_phase": True, "place": True},
+    "previous defaults": lambda b: {"preset": "previous_defaults"},
     "defaults": lambda b: {},
-    "defaults, gentle closing": lambda b: {"close_clearance_rad": APPROACH_OPENING_RAD},
-    "defaults, gentle closing, total-normal reference": lambda b: {"close_clearance_rad": APPROACH_OPENING_RAD,
-                                                                   "reference_is_total_normal": True},
+    "defaults with memory": lambda b: {MEMORY_PICKS: 2},
     "gated_probe preset": lambda b: {"preset": "gated_probe"},
 }
+
+#: a controller's key that makes the row the last of this many picks of the item, each starting
+#: from the product memory the one before left (eq. M1; not a run parameter)
+MEMORY_PICKS = "memory_picks"
 
 
 def item_limit(fn_max_n: float, oracle_n: float | None) -> float:
@@ -55,8 +59,14 @@ def item_limit(fn_max_n: float, oracle_n: float | None) -> float:
     return fn_max_n
 
 
-def _run(config: ScenarioConfig) -> dict[str, Any]:
-    m = run_metrics(run_scenario(config))
+def _run(job: tuple[ScenarioConfig, int]) -> dict[str, Any]:
+    """The last of ``picks`` picks of one configuration, each from the memory the one before
+    left (one pick: no memory); a pick that was not held leaves none."""
+    config, picks = job
+    result = run_scenario(config)
+    for _ in range(picks - 1):
+        result = run_scenario(config, memory=result.memory)
+    m = run_metrics(result)
     out = {k: m[k] for k in ("held", "placed", "fn_max_n", "lost_at_s", "diverged")}
     return {**out, "fn_measured_peak_n": peak_from_first_contact(m)}
 
@@ -78,13 +88,15 @@ def compare_grips(
     """One row per item and controller (and one for the oracle's own pick); ``params``: flat
     run parameters for every run (e.g. ``product_file``)."""
     base = dict(params or {})
-    jobs: list[tuple[str, str, ScenarioConfig]] = []
+    jobs: list[tuple[str, str, tuple[ScenarioConfig, int]]] = []
     fn_max = {}
     for pid in products:
         bounds = config_bounds(resolve({**base, "product": pid}))
         fn_max[pid] = bounds.fn_max_n
         for name, ctl in controllers.items():
-            jobs.append((pid, name, resolve({**base, "product": pid, **ctl(bounds)})))
+            params = {**base, "product": pid, **ctl(bounds)}
+            picks = params.pop(MEMORY_PICKS, 1)
+            jobs.append((pid, name, (resolve(params), picks)))
     outcomes: dict[int, dict[str, Any]] = {}
     run_batch(_run, [j[2] for j in jobs], outcomes.__setitem__, workers=min(workers, len(jobs)), on_error=_failed)
     rows = [_row(pid, name, outcomes[i], oracles.get(pid), fn_max[pid]) for i, (pid, name, _) in enumerate(jobs)]
@@ -135,7 +147,7 @@ def grip_table(rows: Sequence[Mapping[str, Any]]) -> str:
 
 
 #: the controllers of the random-ball check (no per-item baselines: they would know the item)
-RANDOM_CONTROLLERS = {k: CONTROLLERS[k] for k in ("thesis ESC", "defaults", "defaults, gentle closing, total-normal reference",
+RANDOM_CONTROLLERS = {k: CONTROLLERS[k] for k in ("thesis ESC", "previous defaults", "defaults", "defaults with memory",
                                                   "gated_probe preset")}
 
 
