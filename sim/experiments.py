@@ -386,10 +386,10 @@ def run_experiment(eid: str, out_root: Path, workers: int, progress=None, opts: 
 @interruptible
 def main(argv: Sequence[str] | None = None) -> int:
     p = OneLineParser(prog="python -m sim.experiments", description="Rerun the thesis' experiments and ours.")
-    p.add_argument("ids", nargs="+", help="experiment ids (E1 ... E8, INV, ORACLE, GRIP, SENSOR) or 'all' (E1-E8, INV)")
+    p.add_argument("ids", nargs="+", help="experiment ids (E1 ... E8, INV, ORACLE, GRIP, RANDOM, SENSOR) or 'all' (E1-E8, INV)")
     p.add_argument("--out", type=Path, default=Path("out/experiments"), help="output folder")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes")
-    p.add_argument("--sensor", metavar="NAME", help="tactile sensor preset for E3-E8 and INV (default ideal)")
+    p.add_argument("--sensor", metavar="NAME", help="tactile sensor preset for E3-E8, INV and RANDOM (default ideal)")
     p.add_argument("--products", metavar="ID,ID", help="SENSOR's items (default: the inventory's balls)")
     try:
         args = p.parse_args(argv)

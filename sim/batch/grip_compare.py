@@ -156,11 +156,12 @@ def random_experiment(out: Path, workers: int, progress: Callable[[str], None] |
     """``python -m sim.experiments RANDOM``: ``count`` seeded random balls
     (:mod:`sim.physics.random_balls`, written to ``out/random_balls.toml``) under the
     controllers that do not know the item; limit f_n,max (no oracle). An item the hand cannot
-    take is listed as refused with its reason."""
+    take is listed as refused with its reason. ``opts.sensor``: the tactile model of every pick."""
     from sim.physics.random_balls import random_ball_file, random_balls
 
     path = random_ball_file(out / "random_balls.toml", count, seed)
-    params = {"product_file": str(path)}
+    sensor = getattr(opts, "sensor", None)  # `--sensor sdh2`: every pick with that tactile model
+    params = {"product_file": str(path), **({"sensor": sensor} if sensor else {})}
     refused, pids = {}, []
     for pid in random_balls(count, seed):
         try:
