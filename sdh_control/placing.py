@@ -39,6 +39,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sdh_control.model import FingerGeometry
+from sdh_control.profiles import synchronised_segment
+from sdh_control.trajectory import Sample, PalmTrajectory, Vec2
 from sdh_control.validation import (
     require_bool,
     require_finite,
@@ -50,7 +52,7 @@ from sdh_control.validation import (
 )
 
 __all__ = ["fingertip_drop", "lowest_palm_z", "touchdown_speed", "touchdown_slip_threshold", "approach_palm_z",
-           "TouchdownDetector"]
+           "TouchdownDetector", "LoweringPlan", "plan_lowering", "Stop"]
 
 
 def fingertip_drop(geometry: FingerGeometry, q_fingers: np.ndarray) -> float:
@@ -135,6 +137,11 @@ class TouchdownDetector:
     rise_m: or the estimated item has risen this much relative to the palm since the steady
         lowering began [m] (the fallback for an item that the fingers hold without the pads
         sliding).
+    same_sign: the slip step counts only while the two filtered rates themselves have the same
+        sign (both pads sliding the same way), not only their changes: an item turning in the
+        grip moves the COPs in opposite directions (measured on the simplified net: -16.2 and
+        +1.2 mm/s, both falling by more than 3 mm/s in 10 ms, 318 ms before its oranges
+        touched the floor).
 
     The defaults are :class:`~sdh_control.sequence_config.SequenceConfig`'s ``touchdown_*``
     fields. Call :meth:`update` once per control tick while the palm lowers; ``steady`` says whether
@@ -146,6 +153,7 @@ class TouchdownDetector:
     window_s: float
     hold_s: float
     rise_m: float
+    same_sign: bool
     detected_s: float | None = field(default=None, init=False)
     reason: str | None = field(default=None, init=False)
     _ref_z: float | None = field(default=None, init=False, repr=False)
@@ -155,6 +163,7 @@ class TouchdownDetector:
     def __post_init__(self) -> None:
         for name in ("slip_m_s", "window_s", "hold_s", "rise_m"):
             require_positive(getattr(self, name), name)
+        require_bool(self.same_sign, "same_sign")
 
     def update(self, t: float, slip_m_s: tuple[float, float], rel_z_m: float, steady: bool) -> bool:
         """Feed one sample at ``t`` [s]: each finger's filtered slip [m/s] and the estimated
@@ -180,7 +189,8 @@ class TouchdownDetector:
             hist.popleft()
         t0, s1_0, s2_0 = hist[0]
         d1, d2 = s1 - s1_0, s2 - s2_0
-        if t - t0 >= self.window_s - 1e-12 and d1 * d2 > 0.0 and min(abs(d1), abs(d2)) > self.slip_m_s:
+        if (t - t0 >= self.window_s - 1e-12 and d1 * d2 > 0.0 and min(abs(d1), abs(d2)) > self.slip_m_s
+                and (s1 * s2 > 0.0 or not self.same_sign)):
             if self._since is None:
                 self._since = t
             if t - self._since >= self.hold_s - 1e-12:
@@ -195,3 +205,85 @@ class TouchdownDetector:
                 self.detected_s, self.reason = t, "the item rose relative to the palm"
                 return True
         return False
+
+
+@dataclass(frozen=True)
+class LoweringPlan:
+    """The lowering's palm motion (:func:`plan_lowering`): ``trajectory`` (None when the palm
+    is already as low as it may go), ``speed_m_s`` the touch-down speed (eq. P1), ``end_s``
+    when the palm reaches the lowest safe height [s], ``slow_from_s`` when the slow touch-down
+    stage begins (inf for one stage) [s]."""
+
+    trajectory: PalmTrajectory | None
+    speed_m_s: float
+    end_s: float
+    slow_from_s: float = math.inf
+
+
+def plan_lowering(t: float, pos: tuple[float, float], z_low: float, speed_m_s: float, speed_max_m_s: float,
+                  accel_m_s2: float, bottom_z_m: float | None, floor_z_m: float, clearance_m: float) -> LoweringPlan:
+    """The palm straight down from ``pos`` at ``t`` [s] to the lowest safe height ``z_low``
+    [m] at eq. P1's ``speed_m_s``; when that is below ``speed_max_m_s`` and the gripped part's
+    estimated bottom ``bottom_z_m`` (world z [m], None without an estimate) is known, in two
+    stages: the fastest speed down to eq. P3's height (the bottom ``clearance_m`` above the
+    floor at ``floor_z_m``), then ``speed_m_s``. ``accel_m_s2`` is the lowering's acceleration."""
+    if z_low >= pos[1]:  # already as low as the fingers may go
+        return LoweringPlan(None, speed_m_s, t)
+    z_slow = z_low
+    if speed_m_s < speed_max_m_s and bottom_z_m is not None:
+        z_slow = approach_palm_z(pos[1], bottom_z_m, floor_z_m, clearance_m)
+    if z_low < z_slow < pos[1]:
+        fast = synchronised_segment(pos, (pos[0], z_slow), a_path=accel_m_s2, v_path=speed_max_m_s)
+        slow = synchronised_segment((pos[0], z_slow), (pos[0], z_low), a_path=accel_m_s2, v_path=speed_m_s)
+        slow_from = t + fast.duration
+        return LoweringPlan(PalmTrajectory(phases=((t, fast), (slow_from, slow))), speed_m_s,
+                            slow_from + slow.duration, slow_from)
+    down = synchronised_segment(pos, (pos[0], z_low), a_path=accel_m_s2, v_path=speed_m_s)
+    return LoweringPlan(PalmTrajectory(phases=((t, down),)), speed_m_s, t + down.duration)
+
+
+@dataclass(frozen=True)
+class Stop:
+    """The palm's stop at the touch-down (a :class:`~sdh_control.trajectory.Segment`): from
+    ``start`` [m] moving at ``velocity`` [m/s], a constant deceleration ``decel_m_s2``
+    [m/s^2] along the motion to rest after ``|v| / a`` [s] and ``|v|^2 / (2 a)`` [m] (eq. P4,
+    ours: the stop's set-point ``p(tau) = p0 + v tau - a u tau^2 / 2``, ``u = v / |v|``).
+    Measured (docs/results.md, "Placing"): stopping at once instead (an infinite deceleration)
+    adds a brief peak to the grip force."""
+
+    start: Vec2
+    velocity: Vec2
+    decel_m_s2: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", require_finite_pair(self.start, "start"))
+        object.__setattr__(self, "velocity", require_finite_pair(self.velocity, "velocity"))
+        require_positive(self.decel_m_s2, "decel_m_s2")
+
+    @property
+    def duration(self) -> float:
+        return math.hypot(*self.velocity) / self.decel_m_s2
+
+    @property
+    def start_pos(self) -> Vec2:
+        return self.start
+
+    @property
+    def end_pos(self) -> Vec2:
+        return self.sample_local(self.duration)[0]
+
+    def sample_local(self, tau: float) -> Sample:
+        """((x, z) [m], (vx, vz) [m/s], (ax, az) [m/s^2]) ``tau`` [s] after the stop began."""
+        (x0, z0), (vx, vz) = self.start, self.velocity
+        speed = math.hypot(vx, vz)
+        if speed == 0.0:
+            return ((x0, z0), (0.0, 0.0), (0.0, 0.0))
+        ux, uz, a = vx / speed, vz / speed, self.decel_m_s2
+        tau = min(max(require_finite(tau, "tau"), 0.0), speed / a)
+        s, v = speed * tau - 0.5 * a * tau * tau, speed - a * tau
+        moving = tau < speed / a
+        return ((x0 + ux * s, z0 + uz * s), (ux * v, uz * v), (-ux * a, -uz * a) if moving else (0.0, 0.0))
+
+    def sample_many_local(self, taus: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        rows = [self.sample_local(float(t)) for t in np.asarray(taus, dtype=float).ravel()]
+        return tuple(np.array([r[i] for r in rows], dtype=float).reshape(-1, 2) for i in range(3))

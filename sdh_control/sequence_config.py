@@ -40,6 +40,14 @@ class SequenceConfig:
     place_floor_z_m: the place box floor's height in the world [m] (the cell's layout, not the
         item's: the lowering stops without a touch-down where the fingertips would come
         ``place_clearance_m`` [m] close to it, :func:`sdh_control.placing.lowest_palm_z`).
+    sway_damp: before the lowering, the ``steady`` stage (:class:`sdh_control.sway.SwayDamper`,
+        eqs. S1-S2): the palm moves sideways at ``sway_gain_m_s`` [m/s] times the sway (the
+        pads' sideways load not explained by the estimated mass's acceleration, over the
+        estimated weight) beyond ``sway_deadband``, at most ``sway_speed_m_s`` [m/s] and
+        ``sway_accel_m_s2`` [m/s^2], until the sway has stayed within the dead band for
+        ``sway_window_s`` [s] with the palm at rest, or at most ``sway_max_s`` [s]. Measured
+        (docs/results.md, "Placing"): the pendulum's swing after the transport (0.37 of the
+        weight) falls within the 0.03 band; the balls show 0.003 and only wait the window.
     lower_speed_m_s, lower_accel_m_s2: the lowering's fastest speed [m/s] and acceleration
         [m/s^2]. The computed torque's damping presses the stopped item onto the floor with
         about ``m Kd v`` until the palm stops: 20 mm/s keeps that at one weight with Kd = 500.
@@ -60,8 +68,9 @@ class SequenceConfig:
         filtered slip ``eta_i,f`` changed the same way by more than ``touchdown_slip_m_s``
         [m/s] (at the fastest lowering; in proportion to the lowering's speed, eq. P2,
         :func:`sdh_control.placing.touchdown_slip_threshold`) over ``touchdown_window_s`` [s], for
-        ``touchdown_hold_s`` [s]; or the estimated item risen by ``touchdown_rise_m`` [m]
-        relative to the palm since the steady lowering began.
+        ``touchdown_hold_s`` [s], while the rates themselves share their sign (with
+        ``touchdown_same_sign``: not an item turning in the pads); or the estimated item risen
+        by ``touchdown_rise_m`` [m] relative to the palm since the steady lowering began.
     release_s: after the touch-down the palm stops and the grip force reference ramps
         linearly to zero over this time [s].
     open_rad, open_speed_rad_s: then the fingers open by this angle [rad] at this speed
@@ -87,6 +96,15 @@ class SequenceConfig:
     place: bool = True
     place_floor_z_m: float = 0.0
     place_clearance_m: float = 0.002
+    sway_damp: bool = True
+    sway_gain_m_s: float = 2.0
+    sway_deadband: float = 0.02
+    sway_settled: float = 0.1
+    sway_speed_m_s: float = 0.5
+    sway_accel_m_s2: float = 3.0
+    sway_window_s: float = 0.25
+    sway_max_s: float = 2.0
+    sway_filter_s: float = 0.05
     lower_speed_m_s: float = 0.02
     lower_accel_m_s2: float = 0.5
     lower_impact_weights: float = 2.0
@@ -97,6 +115,7 @@ class SequenceConfig:
     touchdown_window_s: float = 0.01
     touchdown_hold_s: float = 0.002
     touchdown_rise_m: float = 0.001
+    touchdown_same_sign: bool = False
     release_s: float = 0.2
     open_rad: float = 0.3
     open_speed_rad_s: float = 1.0
@@ -106,7 +125,8 @@ class SequenceConfig:
     def __post_init__(self) -> None:
         for name in ("settle_s", "close_timeout_s", "squeeze_s", "load_lift_m", "load_speed_m_s", "load_hold_s",
                      "load_tug_accel_m_s2", "load_tug_period_s", "load_tug_slip_m", "hold_s", "loss_window_s",
-                     "place_clearance_m", "lower_speed_m_s", "lower_accel_m_s2", "lower_impact_weights",
+                     "place_clearance_m", "sway_gain_m_s", "sway_deadband", "sway_settled", "sway_speed_m_s", "sway_accel_m_s2",
+                     "sway_window_s", "sway_max_s", "sway_filter_s", "lower_speed_m_s", "lower_accel_m_s2", "lower_impact_weights",
                      "lower_damping_n_s_per_m", "lower_speed_min_m_s", "lower_approach_clearance_m", "touchdown_slip_m_s",
                      "touchdown_window_s",
                      "touchdown_hold_s", "touchdown_rise_m", "release_s", "open_rad", "open_speed_rad_s", "retreat_m",
@@ -116,7 +136,7 @@ class SequenceConfig:
         if self.lower_speed_min_m_s > self.lower_speed_m_s:
             raise ValueError(f"lower_speed_min_m_s ({self.lower_speed_min_m_s:g}) must not exceed lower_speed_m_s "
                              f"({self.lower_speed_m_s:g})")
-        for name in ("load_phase", "excite", "place"):
+        for name in ("load_phase", "excite", "place", "sway_damp", "touchdown_same_sign"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if not (isinstance(self.load_tugs, int) and not isinstance(self.load_tugs, bool) and self.load_tugs >= 0):

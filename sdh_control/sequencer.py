@@ -31,18 +31,17 @@ Phases (:class:`Phase`, in this order; ``PHASES`` holds their names):
 
 With ``place`` (the default; thesis 7-2, "Placement") the transport is followed instead by:
 
-8. ``lower``     the palm goes straight down at the speed of the mass estimate (eq. P1, at most
-                 ``lower_speed_m_s``; a slower one only from ``lower_approach_clearance_m``
-                 above the floor for the estimated part's bottom, eq. P3), the reference held at the
-                 transport's last value with no adaptation (``PLACE``), until the
-                 :class:`~sdh_control.placing.TouchdownDetector` feels the item stop on the
-                 floor; reaching the lowest safe palm height first
-                 (:func:`~sdh_control.placing.lowest_palm_z`) ends the pick still holding it
-                 (``Status.NOT_PLACED``);
-9. ``release``   the palm stops where it is and the reference ramps to zero over ``release_s``
-                 (``PLACE``);
-10. ``open``     the fingers open by ``open_rad`` in joint space (``OPEN``);
-11. ``retreat``  the palm rises by ``retreat_m``, the fingers held open (``OPEN``); then
+8. ``steady``    (with ``sway_damp``, default on) the palm follows a swinging load's sideways
+                 pull until the pads feel no sway for ``sway_window_s`` (at most ``sway_max_s``;
+                 :class:`~sdh_control.sway.SwayDamper`, eqs. S1-S2), reference held (``PLACE``);
+9. ``lower``     the palm goes straight down at eq. P1's speed (a slower stage only near the
+                 floor, eq. P3), reference held (``PLACE``), until the
+                 :class:`~sdh_control.placing.TouchdownDetector` feels the item stop; the lowest
+                 safe palm height first (:func:`~sdh_control.placing.lowest_palm_z`) ends the
+                 pick still holding it (``Status.NOT_PLACED``);
+10. ``release``  the palm stops and the reference ramps to zero over ``release_s`` (``PLACE``);
+11. ``open``     the fingers open by ``open_rad`` in joint space (``OPEN``);
+12. ``retreat``  the palm rises by ``retreat_m``, the fingers held open (``OPEN``); then
                  ``Status.DONE``.
 
 From the squeeze on, a finger without pad contact for ``loss_window_s`` ends the pick
@@ -61,10 +60,10 @@ from sdh_control.extremum_seeking import plan_excitation
 from sdh_control.grasp_controller import ControllerMode, ControlOutput, GraspController
 from sdh_control.measurement import Measurement
 from sdh_control.pick_path import PickAndPlacePath, Shake
-from sdh_control.placing import (TouchdownDetector, approach_palm_z, lowest_palm_z, touchdown_slip_threshold,
-                                 touchdown_speed)
+from sdh_control.placing import Stop, TouchdownDetector, lowest_palm_z, plan_lowering, touchdown_slip_threshold, touchdown_speed
 from sdh_control.profiles import synchronised_segment
 from sdh_control.sequence_config import SequenceConfig
+from sdh_control.sway import SwayDamper, lateral_load_n
 from sdh_control.trajectory import Hold, PalmSetpoint, PalmTrajectory
 from sdh_control.validation import require_finite_pair, require_positive, require_type
 
@@ -81,6 +80,7 @@ class Phase(Enum):
     EXCITE = "excite"
     TRANSPORT = "transport"
     HOLD = "hold"
+    STEADY = "steady"
     LOWER = "lower"
     RELEASE = "release"
     OPEN = "open"
@@ -90,17 +90,17 @@ class Phase(Enum):
 #: the phase names in order (``PHASES.index(name)`` is a phase's number in recorded series)
 PHASES = tuple(p.value for p in Phase)
 _ORDER = {p: i for i, p in enumerate(Phase)}
-_SETTLE, _CLOSE, _SQUEEZE, _LOAD, _EXCITE, _TRANSPORT, _HOLD, _LOWER, _RELEASE, _OPEN, _RETREAT = Phase
+_SETTLE, _CLOSE, _SQUEEZE, _LOAD, _EXCITE, _TRANSPORT, _HOLD, _STEADY, _LOWER, _RELEASE, _OPEN, _RETREAT = Phase
 _MODE = {_SETTLE: ControllerMode.HOLD_OPEN, _CLOSE: ControllerMode.CLOSE, _SQUEEZE: ControllerMode.SQUEEZE,
          _LOAD: ControllerMode.LOAD, _EXCITE: ControllerMode.MOVE, _TRANSPORT: ControllerMode.MOVE,
-         _HOLD: ControllerMode.MOVE, _LOWER: ControllerMode.PLACE, _RELEASE: ControllerMode.PLACE,
+         _HOLD: ControllerMode.MOVE, _STEADY: ControllerMode.PLACE, _LOWER: ControllerMode.PLACE, _RELEASE: ControllerMode.PLACE,
          _OPEN: ControllerMode.OPEN, _RETREAT: ControllerMode.OPEN}
 #: the placing phases, after the transport (with ``SequenceConfig.place``)
-PLACING_PHASES = (_LOWER.value, _RELEASE.value, _OPEN.value, _RETREAT.value)
-_PLACE_STEP = frozenset((_LOWER, _RELEASE, _OPEN, _RETREAT))
+PLACING_PHASES = (_STEADY.value, _LOWER.value, _RELEASE.value, _OPEN.value, _RETREAT.value)
+_PLACE_STEP = frozenset((_STEADY, _LOWER, _RELEASE, _OPEN, _RETREAT))
 #: the phases in which the grip holds the item, from the squeeze to the touch-down: the pads are
 #: watched for a loss, and the grasp is judged (metrics) over these
-GRASPED_PHASES = frozenset((_SQUEEZE, _LOAD, _EXCITE, _TRANSPORT, _HOLD, _LOWER))
+GRASPED_PHASES = frozenset((_SQUEEZE, _LOAD, _EXCITE, _TRANSPORT, _HOLD, _STEADY, _LOWER))
 
 
 class Status(Enum):
@@ -155,6 +155,7 @@ class PickSequence:
     status: RUNNING until :meth:`step` ends the sequence.
     tugs: how many tugs the load phase made.
     lower_speed_m_s: the lowering's speed (eq. P1) once it began, else None [m/s].
+    sway: the steady stage's :class:`~sdh_control.sway.SwayDamper`, once it began.
     """
 
     def __init__(self, controller: GraspController, palm_start: tuple[float, float],
@@ -188,6 +189,7 @@ class PickSequence:
         self._estimate = None  # the object estimate of the last grasping tick
         self._slow_from = math.inf  # the two-stage lowering's touch-down stage starts then [s] ...
         self._slow_detector: TouchdownDetector | None = None  # ... with this detector (eq. P2's step)
+        self.sway: SwayDamper | None = None
 
     @property
     def phase_starts(self) -> dict[str, float]:
@@ -258,7 +260,19 @@ class PickSequence:
         lowering's first one when it begins on this tick)."""
         cfg, ctl, phase = self.config, self.controller, self.phase
         since = t - self._starts[phase]
-        if phase is _LOWER:
+        if phase is _STEADY:
+            if self.sway is None:
+                self._fn_hold = ctl.fn_ref_n
+                self.sway = SwayDamper(cfg.sway_gain_m_s, cfg.sway_deadband, cfg.sway_settled, cfg.sway_speed_m_s, cfg.sway_accel_m_s2,
+                                       cfg.sway_window_s, cfg.sway_max_s, cfg.sway_filter_s, setpoint[0], t)
+            setpoint = self.sway.update(t, lateral_load_n(meas), ctl.mass.mass_kg, -float(ctl.model.gravity_world[2]))
+            out = ctl.place(meas, setpoint, self._fn_hold)
+            if out.estimate is not None and out.estimate.valid:
+                self._estimate = out.estimate
+            if self.sway.done_s is not None:  # lower from where the palm stands, from the next tick on
+                self._trajectory = PalmTrajectory(phases=((t, Hold(setpoint[0], 0.0)),))
+                self.phase, self._starts[_LOWER] = _LOWER, t
+        elif phase is _LOWER:
             if self.touchdown is None:
                 setpoint = self._start_lowering(meas, t, setpoint)
             elif self._slow_detector is not None and t >= self._slow_from:  # the touch-down stage begins
@@ -268,8 +282,8 @@ class PickSequence:
             rel_z = float(est.pose[1] - meas.q[1]) if est is not None and est.valid else math.nan
             steady = setpoint[2][1] == 0.0 and setpoint[1][1] < 0.0
             if self.touchdown.update(t, out.slip_filtered, rel_z, steady):
-                # stop where the palm is and let the grip go from the next tick on
-                self._trajectory = PalmTrajectory(phases=((t, Hold(setpoint[0], 0.0)),))
+                # stop (at the lowering's acceleration, eq. P4) and let the grip go from the next tick on
+                self._trajectory = PalmTrajectory(phases=((t, Stop(setpoint[0], setpoint[1], cfg.lower_accel_m_s2)),))
                 self.phase, self._starts[_RELEASE] = _RELEASE, t
             elif t >= self._lower_end:
                 self.status = Status.NOT_PLACED
@@ -291,11 +305,9 @@ class PickSequence:
         return out, None, setpoint
 
     def _start_lowering(self, meas: Measurement, t: float, setpoint: PalmSetpoint) -> PalmSetpoint:
-        """Plan the lowering from the palm's set-point straight down to the lowest safe height
-        for the fingers as they are now, at the speed of the mass estimate (eq. P1); when that
-        is below the fastest and the last grasping tick estimated the gripped part, in two
-        stages: the fastest speed down to eq. P3's height, then eq. P1's (stopping in between).
-        Returns this tick's set-point."""
+        """Plan the lowering from the palm's set-point to the lowest safe height for the fingers
+        as they are now (:func:`~sdh_control.placing.plan_lowering`, at eq. P1's speed; two stages
+        when that is below the fastest, to eq. P3's height first). Returns this tick's set-point."""
         cfg, ctl = self.config, self.controller
         model = ctl.model
         pos = setpoint[0]
@@ -303,31 +315,20 @@ class PickSequence:
         v = touchdown_speed(ctl.mass.mass_kg, -float(model.gravity_world[2]), cfg.lower_impact_weights,
                             cfg.lower_damping_n_s_per_m, cfg.lower_speed_min_m_s, cfg.lower_speed_m_s)
         self.lower_speed_m_s = v
-        self.touchdown = TouchdownDetector(touchdown_slip_threshold(cfg.touchdown_slip_m_s, v, cfg.lower_speed_m_s),
-                                           cfg.touchdown_window_s, cfg.touchdown_hold_s, cfg.touchdown_rise_m)
         self._fn_hold = ctl.fn_ref_n
-        if z_low >= pos[1]:  # already as low as the fingers may go
-            self._lower_end = t
+        est = self._estimate
+        bottom = (float(est.pose[1]) - float(est.radius_m) if est is not None and est.valid
+                  and math.isfinite(est.radius_m) else None)
+        plan = plan_lowering(t, pos, z_low, v, cfg.lower_speed_m_s, cfg.lower_accel_m_s2, bottom,
+                             cfg.place_floor_z_m, cfg.lower_approach_clearance_m)
+        rest = (cfg.touchdown_window_s, cfg.touchdown_hold_s, cfg.touchdown_rise_m, cfg.touchdown_same_sign)
+        self.touchdown = TouchdownDetector(touchdown_slip_threshold(cfg.touchdown_slip_m_s, v, cfg.lower_speed_m_s), *rest)
+        self._lower_end, self._slow_from = plan.end_s, plan.slow_from_s
+        if plan.trajectory is None:
             return setpoint
-        est, v_max, a = self._estimate, cfg.lower_speed_m_s, cfg.lower_accel_m_s2
-        z_slow = z_low
-        if v < v_max and est is not None and est.valid and math.isfinite(est.radius_m):
-            # approach at the fastest speed until the estimated bottom of the gripped part is
-            # lower_approach_clearance_m above the floor (eq. P3), then touch down at v
-            z_slow = approach_palm_z(pos[1], float(est.pose[1]) - float(est.radius_m), cfg.place_floor_z_m,
-                                     cfg.lower_approach_clearance_m)
-        if z_low < z_slow < pos[1]:
-            fast = synchronised_segment(pos, (pos[0], z_slow), a_path=a, v_path=v_max)
-            slow = synchronised_segment((pos[0], z_slow), (pos[0], z_low), a_path=a, v_path=v)
-            self._trajectory = PalmTrajectory(phases=((t, fast), (t + fast.duration, slow)))
-            self._slow_from = t + fast.duration
-            self._slow_detector, self.touchdown = self.touchdown, TouchdownDetector(
-                cfg.touchdown_slip_m_s, cfg.touchdown_window_s, cfg.touchdown_hold_s, cfg.touchdown_rise_m)
-            self._lower_end = self._slow_from + slow.duration
-        else:
-            down = synchronised_segment(pos, (pos[0], z_low), a_path=a, v_path=v)
-            self._trajectory = PalmTrajectory(phases=((t, down),))
-            self._lower_end = t + down.duration
+        self._trajectory = plan.trajectory
+        if math.isfinite(plan.slow_from_s):  # the approach's detector first, eq. P2's in the slow stage
+            self._slow_detector, self.touchdown = self.touchdown, TouchdownDetector(cfg.touchdown_slip_m_s, *rest)
         return self._trajectory.sample(t)
 
     def _pad_loss(self, meas: Measurement, t: float) -> float | None:
@@ -409,7 +410,7 @@ def _palm_plan(cfg: SequenceConfig, t0: float, start: tuple[float, float]) -> tu
     segments.append((path.t0, path))
     starts[_TRANSPORT] = path.t0
     if cfg.place:
-        starts[_LOWER] = path.t_end
+        starts[_STEADY if cfg.sway_damp else _LOWER] = path.t_end
     else:
         segments.append((path.t_end, Hold(path.end_pos, cfg.hold_s)))
         starts[_HOLD] = path.t_end

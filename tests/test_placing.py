@@ -15,7 +15,7 @@ import pytest
 from sdh_control.grasp_controller import ControllerMode, ControlOutput
 from sdh_control.model import HandModel
 from sdh_control.pick_path import PickAndPlacePath
-from sdh_control.placing import (TouchdownDetector, approach_palm_z, fingertip_drop, lowest_palm_z,
+from sdh_control.placing import (Stop, TouchdownDetector, approach_palm_z, fingertip_drop, lowest_palm_z,
                                  touchdown_slip_threshold, touchdown_speed)
 from sdh_control.profiles import synchronised_segment
 from sdh_control.sequence_config import SequenceConfig
@@ -29,7 +29,8 @@ GEOM = MODEL.geometry()
 def _detector() -> TouchdownDetector:
     """The detector with the sequence's default thresholds."""
     c = SequenceConfig()
-    return TouchdownDetector(c.touchdown_slip_m_s, c.touchdown_window_s, c.touchdown_hold_s, c.touchdown_rise_m)
+    return TouchdownDetector(c.touchdown_slip_m_s, c.touchdown_window_s, c.touchdown_hold_s, c.touchdown_rise_m,
+                             c.touchdown_same_sign)
 
 
 # ------------------------------------------------------------------ the detector
@@ -118,6 +119,37 @@ def test_touchdown_slip_threshold_is_proportional_to_the_speed():
     assert touchdown_slip_threshold(0.003, 0.0054, 0.02) == pytest.approx(0.003 * 0.0054 / 0.02, rel=1e-15)
 
 
+def test_the_stop_decelerates_to_rest_at_the_lowering_acceleration():
+    """Eq. P4: from 20 mm/s down at 0.5 m/s^2 the palm stops after v / a = 40 ms and
+    v^2 / (2 a) = 0.4 mm, the set-point p0 + v tau - a u tau^2 / 2 on the way, at rest after
+    (1e-15)."""
+    stop = Stop((0.96, 0.4), (0.0, -0.02), 0.5)
+    assert stop.duration == pytest.approx(0.04, abs=1e-15)
+    assert stop.end_pos == pytest.approx((0.96, 0.4 - 0.02 ** 2 / (2 * 0.5)), abs=1e-15)
+    (x, z), (vx, vz), (ax, az) = stop.sample_local(0.01)
+    assert (x, z) == pytest.approx((0.96, 0.4 - 0.02 * 0.01 + 0.5 * 0.5 * 0.01 ** 2), abs=1e-15)
+    assert (vx, vz) == pytest.approx((0.0, -0.02 + 0.5 * 0.01), abs=1e-15) and (ax, az) == (0.0, 0.5)
+    assert stop.sample_local(0.5) == (stop.end_pos, (0.0, 0.0), (0.0, 0.0))
+    pos, vel, acc = stop.sample_many_local(np.array([0.0, 0.01, 0.5]))
+    assert pos.shape == (3, 2) and tuple(vel[1]) == (vx, vz) and tuple(acc[2]) == (0.0, 0.0)
+    with pytest.raises(ValueError, match="decel_m_s2"):
+        Stop((0.0, 0.0), (0.0, -0.02), 0.0)
+
+
+def test_the_same_sign_rule_refuses_a_turning_item():
+    """With ``same_sign`` the rates must share their sign, not only their changes: the
+    simplified net's recorded case (-16.2 and +1.2 mm/s, both falling by more than 3 mm/s in
+    10 ms) is not a touch-down; a common slide is (detected hold_s after it, as without)."""
+    c = SequenceConfig()
+    det = TouchdownDetector(c.touchdown_slip_m_s, c.touchdown_window_s, c.touchdown_hold_s, c.touchdown_rise_m, True)
+    turning = lambda t: (-0.0162, 0.0012) if t >= 1.0 else (-0.0107, 0.0056)  # noqa: E731
+    assert _feed(det, turning) is None
+    assert _feed(_detector(), turning) == pytest.approx(1.0 + c.touchdown_hold_s, abs=1.01 * DT)  # the default takes it
+    det = TouchdownDetector(c.touchdown_slip_m_s, c.touchdown_window_s, c.touchdown_hold_s, c.touchdown_rise_m, True)
+    assert _feed(det, lambda t: (0.005, 0.005) if t >= 1.0 else (0.0, 0.0)) == pytest.approx(1.0 + c.touchdown_hold_s,
+                                                                                              abs=1.01 * DT)
+
+
 # ------------------------------------------------------------------ the lowest palm height
 @pytest.mark.parametrize("q", [(0.3, -0.3, 0.3, -0.3), (0.2, -0.1, 0.35, -0.5), (0.0, 0.0, 0.1, 0.2)])
 def test_fingertip_drop_against_the_model(q):
@@ -193,9 +225,12 @@ def test_placing_phases_in_order(placed_run):
     cfg, st = SequenceConfig(), seq.phase_starts
     assert ticks[-1].status is Status.DONE
     order = [p.value for p in dict.fromkeys(t.phase for t in ticks)]
-    assert order == ["settle", "close", "squeeze", "load", "transport", "lower", "release", "open", "retreat"]
+    assert order == ["settle", "close", "squeeze", "load", "transport", "steady", "lower", "release", "open", "retreat"]
     assert list(st) == order and list(st.values()) == sorted(st.values())
-    assert st["lower"] - st["transport"] == pytest.approx(PickAndPlacePath().duration, abs=DT)
+    assert st["steady"] - st["transport"] == pytest.approx(PickAndPlacePath().duration, abs=DT)
+    # the synthetic pads feel no sway: the steady stage is its window's wait, the palm still
+    assert st["lower"] - st["steady"] == pytest.approx(cfg.sway_window_s, abs=1.01 * DT)
+    assert seq.sway.travel_m == 0.0 and seq.sway.peak_ratio == 0.0 and not seq.sway.timed_out
     assert seq.touchdown.detected_s == pytest.approx(T_TOUCH + cfg.touchdown_hold_s, abs=1.01 * DT)
     assert st["release"] == seq.touchdown.detected_s
     assert st["open"] - st["release"] == pytest.approx(cfg.release_s, abs=DT)
@@ -212,20 +247,31 @@ def test_placing_setpoints_and_controller_calls(placed_run):
     end = PickAndPlacePath(x0=PALM[0], z0=PALM[1] + cfg.load_lift_m).end_pos
     down = synchronised_segment(end, (end[0], lowest_palm_z(GEOM, meas(0).q[2:], 0.0, cfg.place_clearance_m)),
                                 a_path=cfg.lower_accel_m_s2, v_path=cfg.lower_speed_m_s)
-    t_down = times[np.searchsorted(times, st["lower"])]  # the lowering starts on the first tick of its phase
-    stop = None
+    t_down = times[np.searchsorted(times, st["lower"], side="right")]  # the tick after the steady stage ends
+    felt = None
     for tick, t in zip(ticks, times):
-        if st["lower"] <= t <= st["release"]:
+        if st["steady"] <= t < t_down:
+            assert tick.setpoint == (end, (0.0, 0.0), (0.0, 0.0))  # no sway: the palm stands still
+        elif t_down <= t <= st["release"]:
             np.testing.assert_allclose(np.array(tick.setpoint), np.array(down.sample_local(t - t_down)), atol=1e-12)
-            stop = tick.setpoint[0]
-        elif st["release"] < t < st["retreat"]:
-            assert tick.setpoint == (stop, (0.0, 0.0), (0.0, 0.0))  # stopped where the touch-down was felt
+            felt = tick.setpoint
+    # from the touch-down the palm decelerates at lower_accel_m_s2 (eq. P4) to rest, then stays
+    v = -felt[1][1]
+    assert v == pytest.approx(cfg.lower_speed_m_s, rel=1e-12)
+    stop = (felt[0][0], felt[0][1] - v * v / (2 * cfg.lower_accel_m_s2))
+    for tick, t in zip(ticks, times):
+        tau = t - st["release"]
+        if 0.0 < tau < v / cfg.lower_accel_m_s2:
+            assert tick.setpoint[1][1] == pytest.approx(-(v - cfg.lower_accel_m_s2 * tau), abs=1e-12)
+            assert tick.setpoint[2][1] == pytest.approx(cfg.lower_accel_m_s2, abs=1e-12)
+        elif st["release"] + v / cfg.lower_accel_m_s2 <= t < st["retreat"]:
+            assert tick.setpoint[0] == pytest.approx(stop, abs=1e-12) and tick.setpoint[1:] == ((0.0, 0.0), (0.0, 0.0))
     assert stop[1] < end[1] - 0.01 and ticks[-1].setpoint[0] == pytest.approx((stop[0], stop[1] + cfg.retreat_m), abs=1e-12)
     calls = seq.controller.calls
     place = [c for c in calls if c[0] is ControllerMode.PLACE]
     opens = [c for c in calls if c[0] is ControllerMode.OPEN]
     # a phase started on a tick shows from the next one (as the squeeze does)
-    assert [c[1] for c in place] == [t for t in times if st["lower"] <= t <= st["open"]]
+    assert [c[1] for c in place] == [t for t in times if st["steady"] <= t <= st["open"]]
     assert [c[1] for c in opens] == [t for t in times[:-1] if t > st["open"]]
     for c in place:  # the transport's reference while lowering, then a linear ramp to zero
         expect = 4.0 if c[1] <= st["release"] else 4.0 * max(0.0, 1.0 - (c[1] - st["release"]) / cfg.release_s)
@@ -309,7 +355,7 @@ def test_no_touchdown_stops_at_the_lowest_safe_height():
     z_low = lowest_palm_z(GEOM, meas(0).q[2:], cfg.place_floor_z_m, cfg.place_clearance_m)
     end = PickAndPlacePath(x0=PALM[0], z0=PALM[1] + cfg.load_lift_m).end_pos
     down = synchronised_segment(end, (end[0], z_low), a_path=cfg.lower_accel_m_s2, v_path=cfg.lower_speed_m_s)
-    t_down = times[np.searchsorted(times, seq.phase_starts["lower"])]
+    t_down = times[np.searchsorted(times, seq.phase_starts["lower"], side="right")]  # the tick after the steady stage
     assert times[-1] - t_down == pytest.approx(down.duration, abs=DT)
     assert last.setpoint[0][1] == pytest.approx(z_low, abs=1e-12) and "lowest safe palm height" in last.reason
     assert "release" not in seq.phase_starts and seq.touchdown.detected_s is None

@@ -13,8 +13,9 @@ gripper contact force (``fn_true``). None of this reaches the controller.
   grip force starts ramping down) to the end of the run;
 - ``place_impact_n``: the peak item-floor normal force during the placing phases, and
   ``place_impact_ratio`` that over the item's weight;
-- ``place_grip_peak_n``: the peak measured grip force (``fn_meas``) while lowering and
-  releasing, and ``place_grip_ratio`` that over the item's f_n,max.
+- ``place_grip_peak_n``: the peak measured grip force (``fn_meas``) while holding the item at
+  the place box (the steady stage, the lowering and the release), and ``place_grip_ratio``
+  that over the item's f_n,max.
 
 Without placing (``SequenceConfig.place`` false) every value is None.
 """
@@ -83,7 +84,7 @@ def place_metrics(result, weight_n: float, fn_max_n: float) -> dict[str, Any]:
     if placing.any():
         out["place_impact_n"] = float(floor_fn[placing].max())
         out["place_impact_ratio"] = out["place_impact_n"] / weight_n
-    gripping = np.isin(phase, [PHASES.index("lower"), PHASES.index("release")])
+    gripping = np.isin(phase, [PHASES.index("steady"), PHASES.index("lower"), PHASES.index("release")])
     fn = s["fn_meas"][gripping]
     fn = fn[np.isfinite(fn)]
     if fn.size:

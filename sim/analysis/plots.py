@@ -56,6 +56,7 @@ PHASE_COLOURS = {
     "excite": "#f5d9e6",
     "transport": "#d8efef",
     "hold": "#ecebd5",
+    "steady": "#f0e6d2",
     "lower": "#e4dcf2",
     "release": "#f2dcdc",
     "open": "#dcecf2",
