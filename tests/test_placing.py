@@ -388,8 +388,10 @@ def test_placing_in_the_simulator(product):
     true contact, the item's lowest point falls at most 5 mm after the release, and for the
     ball the floor's peak force stays within twice its weight and the item ends at rest in
     the box, free of the fingers (the 50 g ball too: it is lowered at eq. P1's speed of its
-    mass estimate, docs/results.md). The pendulum's gripped ball topples off its landed partner
-    once released (docs/results.md, "Placing"): its impact and rest are not asserted."""
+    mass estimate, docs/results.md). The pendulum's swing is damped by the steady stage
+    first, so its hanging ball too lands within twice the item's weight (6.3 weights without
+    it); its gripped ball then topples off its landed partner once released (docs/results.md,
+    "Placing"): its rest is not asserted."""
     from sim.analysis.metrics import run_metrics
     from sim.analysis.placing import PLACE_KEYS
     from sim.pick import run
@@ -398,11 +400,11 @@ def test_placing_in_the_simulator(product):
     assert set(PLACE_KEYS) <= set(m) and m["held"]
     assert m["touchdown_true_s"] is not None and 0.0 <= m["touchdown_delay_s"] <= 0.030
     assert 0.0 <= m["release_drop_m"] <= 0.005
-    # the reference is held, then ramped down: only the stop at the touch-down adds a brief 7-8 % peak
+    # the reference is held, then ramped down, and the palm's stop is a ramp (eq. P4): no peak
     assert m["place_grip_peak_n"] <= 1.15 * m["fn_measured_peak_n"]
+    assert m["place_impact_ratio"] <= 2.0
     if product != "pendulum":
         assert m["placed"] is True and m["place_reason"] is None
-        assert m["place_impact_ratio"] <= 2.0
     m_off = run_metrics(run(product=product, place=False))
     assert m_off["placed"] is None and all(m_off[k] is None for k in PLACE_KEYS)
     assert m_off["phases"]["hold"] > 0
