@@ -35,7 +35,7 @@ class SequenceConfig:
     hold_s: hold at the place location [s] (without ``place``).
     loss_window_s: a finger without pad contact this long means the item is lost [s].
     place: after the transport, lower the item onto the place box floor, release it and
-        retreat (thesis 7-2, "Placement"; phases lower, release, open, retreat) instead of
+        retreat (thesis 7-2, "Placement"; phases steady, lower, release, open, retreat) instead of
         holding it there for ``hold_s``.
     place_floor_z_m: the place box floor's height in the world [m] (the cell's layout, not the
         item's: the lowering stops without a touch-down where the fingertips would come

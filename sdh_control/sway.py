@@ -9,9 +9,9 @@ amplitude falls by about 1 % per second), so waiting alone does not help.
 What the hand feels of a swing: the rod or net pulls the gripped part sideways, so one
 finger's pads press harder than the other's. :func:`lateral_load_n` is that difference
 (finger 2 less finger 1: the sideways force the item exerts on the hand along +x, where
-finger 2 sits). Part of it is the gripped mass being accelerated with the palm; what is left,
-over the estimated weight, is the *sway* (eq. S1, :func:`sway_ratio`): about
-``(m_hanging / m) theta`` for a hanging part at a small angle ``theta``.
+finger 2 sits). Over the estimated weight it is the *sway* (eq. S1, :func:`sway_ratio`):
+about ``(m_hanging / m) theta`` for a hanging part at a small angle ``theta``, less the gripped
+mass's inertia while the palm accelerates.
 
 :class:`SwayDamper` moves the palm sideways at a speed proportional to the sway beyond a dead
 band (eq. S2, :func:`sway_speed`): the palm follows the pull, as a hand steadying a swinging
@@ -19,10 +19,12 @@ bag does. For a pendulum of length ``L`` hanging from the palm, a palm speed ``v
 ``r = (m_h / m) theta`` gives ``L theta'' + (k m_h / m) theta' + g theta = 0``: a damping
 ratio ``zeta = k (m_h / m) / (2 sqrt(g L))`` (0.43 for the pendulum with the default
 ``k`` = 2 m/s). The palm's speed follows that command within an acceleration limit. The stage
-ends once the sway has stayed within the dead band for a window (then the palm stands still:
-inside the band the command is zero) or after a bounded time. An item without a hanging part
-shows no sway once the transport has stopped (0.3 % of its weight for the nominal ball), so
-for it the stage is the window's wait.
+ends (eq. S3) once the sway has stayed within ``settled`` for a window, both as felt and with
+the palm's acceleration credited to the whole estimated mass (the gripped share of the mass,
+whose inertia hides the swing while the palm accelerates, is unknown: the two bound it), and
+the palm has come to rest; or after a bounded time. An item without a hanging part shows no
+sway once the transport has stopped (0.3 % of its weight for the nominal ball), so for it
+the stage is the window's wait.
 """
 
 from __future__ import annotations
@@ -76,14 +78,16 @@ def sway_speed(ratio: float, gain_m_s: float, deadband: float, speed_max_m_s: fl
 
 @dataclass
 class SwayDamper:
-    """The steady stage's palm motion (eqs. S1, S2) and its end.
+    """The steady stage's palm motion (eqs. S1, S2) and its end (eq. S3).
 
     Parameters
     ----------
     gain_m_s, deadband, speed_max_m_s: eq. S2's k [m/s], r_d and v_max [m/s].
+    settled: the sway counts as settled within this (eq. S3: ``abs(r)`` and ``abs(r + a/g)``,
+        both low-passed over ``filter_s`` [s], the time constant of the sway S2 acts on).
     accel_max_m_s2: the palm's speed follows the command with at most this acceleration [m/s^2].
-    window_s: the stage ends once the sway has stayed within ``deadband`` this long [s] and the
-        palm stands still ...
+    window_s: the stage ends once the sway has stayed settled this long [s] and then the palm
+        has decelerated to rest ...
     max_s: ... or, after this long [s], once the palm has come to rest (``timed_out``).
     start: the palm's position (x, z) [m] as the stage begins (the transport's end, at rest);
     t0_s: the stage's start [s].

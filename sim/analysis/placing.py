@@ -1,4 +1,4 @@
-"""Metrics of the placing (the phases lower, release, open, retreat; thesis 7-2), from the
+"""Metrics of the placing (the phases steady, lower, release, open, retreat; thesis 7-2), from the
 simulator's truth recorded during the run: the normal force between the item and the place
 box (``floor_fn``), the spheres' centres and radii (the item's lowest point), the true
 gripper contact force (``fn_true``). None of this reaches the controller.

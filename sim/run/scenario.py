@@ -1,6 +1,6 @@
 """The pick-and-place scenario: the simulator's loop around the library's pick sequence.
 
-The phases (settle, close, squeeze, load, [excite], transport, then lower, release, open,
+The phases (settle, close, squeeze, load, [excite], transport, then steady, lower, release, open,
 retreat, or hold without placing; thesis 5-6, 6, 7-2; SPEC section 7) are :class:`sdh_control.sequencer.PickSequence`'s, as a real SDH driver would run
 them; each phase's start time is in the result. This module adds what only a simulator has:
 
