@@ -41,13 +41,15 @@ class SequenceConfig:
         item's: the lowering stops without a touch-down where the fingertips would come
         ``place_clearance_m`` [m] close to it, :func:`sdh_control.placing.lowest_palm_z`).
     sway_damp: before the lowering, the ``steady`` stage (:class:`sdh_control.sway.SwayDamper`,
-        eqs. S1-S2): the palm moves sideways at ``sway_gain_m_s`` [m/s] times the sway (the
-        pads' sideways load not explained by the estimated mass's acceleration, over the
-        estimated weight) beyond ``sway_deadband``, at most ``sway_speed_m_s`` [m/s] and
-        ``sway_accel_m_s2`` [m/s^2], until the sway has stayed within the dead band for
-        ``sway_window_s`` [s] with the palm at rest, or at most ``sway_max_s`` [s]. Measured
-        (docs/results.md, "Placing"): the pendulum's swing after the transport (0.37 of the
-        weight) falls within the 0.03 band; the balls show 0.003 and only wait the window.
+        eqs. S1-S3): the palm moves sideways at ``sway_gain_m_s`` [m/s] times the sway (the
+        pads' sideways load over the estimated weight, low-passed over ``sway_filter_s`` [s])
+        beyond ``sway_deadband``, at most ``sway_speed_m_s`` [m/s] and ``sway_accel_m_s2``
+        [m/s^2], until the sway has stayed within ``sway_settled`` for ``sway_window_s`` [s]
+        (as felt, and with the palm's acceleration credited to the whole estimated mass) and
+        the palm has come to rest, or at most ``sway_max_s`` [s]. Measured (docs/results.md,
+        "Placing"): the pendulum's swing after the transport (0.37 of the weight) is damped in
+        1.85 s and its impact falls from 6.26 to 1.08 weights; the balls show 0.003 and only
+        wait the window.
     lower_speed_m_s, lower_accel_m_s2: the lowering's fastest speed [m/s] and acceleration
         [m/s^2]. The computed torque's damping presses the stopped item onto the floor with
         about ``m Kd v`` until the palm stops: 20 mm/s keeps that at one weight with Kd = 500.
