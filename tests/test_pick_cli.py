@@ -298,19 +298,23 @@ def test_parquet_series_round_trips(full_cli, tmp_path):
 
 
 def test_summary_flags_every_bound_exceeded(full_cli):
-    """The nominal ball's grip while placing exceeds f_n,max 5.74 N (its reference too); the
-    summary says so, with the numbers of the metrics."""
+    """Every bound the metrics exceed is flagged in the summary with its numbers; the real run's
+    metrics with its measured peak and placing grip raised 10 % above f_n,max (the nominal ball
+    itself stays within since the 2026-12-18 defaults) flag exactly those."""
     from sim.analysis.bound_flags import exceeded_bounds
 
-    m = run_metrics(full_cli["result"])
-    flags = exceeded_bounds(m)
-    expected = [k for k in ("fn_ref_peak_n", "fn_measured_peak_n", "place_grip_peak_n")
-                if m[k] is not None and m[k] > m["fn_max_n"]]
-    assert len(flags) == len(expected) + (m["fn_ref_final_n"] < m["fn_min_kinetic_n"])
-    assert expected  # this run does exceed f_n,max: the check is not vacuous
-    text = pick.summary_text(m)
-    assert "BOUNDS EXCEEDED" in text and all(f"{m[k]:.2f} N > f_n,max {m['fn_max_n']:.2f} N" in text for k in expected)
-    ok = dict(m, fn_ref_peak_n=1.0, fn_measured_peak_n=1.0, place_grip_peak_n=1.0, fn_ref_final_n=m["fn_max_n"])
+    real = run_metrics(full_cli["result"])
+    over = 1.1 * real["fn_max_n"]
+    for m in (real, dict(real, fn_measured_peak_n=over, place_grip_peak_n=over)):
+        flags = exceeded_bounds(m)
+        expected = [k for k in ("fn_ref_peak_n", "fn_measured_peak_n", "place_grip_peak_n")
+                    if m[k] is not None and m[k] > m["fn_max_n"]]
+        assert len(flags) == len(expected) + (m["fn_ref_final_n"] < m["fn_min_kinetic_n"])
+        text = pick.summary_text(m)
+        assert ("BOUNDS EXCEEDED" in text) == bool(flags)
+        assert all(f"{m[k]:.2f} N > f_n,max {m['fn_max_n']:.2f} N" in text for k in expected)
+    assert len(expected) >= 2  # the raised copy does exceed f_n,max: the check is not vacuous
+    ok = dict(real, fn_ref_peak_n=1.0, fn_measured_peak_n=1.0, place_grip_peak_n=1.0, fn_ref_final_n=real["fn_max_n"])
     assert exceeded_bounds(ok) == [] and "BOUNDS" not in pick.summary_text(ok)
     assert "phase starts" in text
 
