@@ -78,6 +78,11 @@ class ControllerConfig:
         mass_rate_load 150 it holds the 0.5 kg ball (peak f_n,ref 7.8 N < its f_n,max 11.5 N)
         and keeps the nominal ball at 5.72 N (< 5.74 N); off, the nominal ball peaks at
         4.1 N but the 0.5 kg ball is lost (docs/results.md).
+    slip_deadband_m_s: the extremum seeking's slip dead band (eq. RF4,
+        :meth:`~sdh_control.extremum_seeking.ExtremumSeeking.update`): a finger's filtered slip
+        raises the reference only by what it exceeds this [m/s] (0: the thesis' law). The COP
+        creeps by a few mm/s as the load shifts on the soft contact, and a hanging load's swing
+        moves it back and forth; neither is the item sliding away.
     memory_descent: with a product memory (:func:`sdh_control.memory.start_config`, eq. M1),
         the next pick's initial reference is this fraction of the reference the last pick's
         transport ended with [-] (below 1: each repeat probes lower; 1: the thesis' "final
@@ -114,6 +119,7 @@ class ControllerConfig:
     close_kd: float = 0.06
     load_mass_always: bool = True
     memory_descent: float = 0.8
+    slip_deadband_m_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name, f in self.__dataclass_fields__.items():  # types first: "100" is no gain, "no" no flag
@@ -122,6 +128,7 @@ class ControllerConfig:
                 require_bool(value, name)
             elif f.type in ("float", "float | None") and value is not None and name not in ("kp", "kd"):
                 require_real(value, name)  # kp, kd may be per axis: CTGains checks them
+        require_nonnegative(self.slip_deadband_m_s, "slip_deadband_m_s")
         self.ct_gains, self.esc_params  # validate kp, kd, gamma, fn_init_n
         require_positive(self.rate_hz, "rate_hz")
         require_positive(self.slip_cutoff_hz, "slip_cutoff_hz")
@@ -166,7 +173,7 @@ class ControllerConfig:
     @cached_property
     def esc_params(self) -> ESCParams:
         """The extremum-seeking parameters (move-mode gain and initial reference)."""
-        return ESCParams(self.gamma, self.fn_init_n)
+        return ESCParams(self.gamma, self.fn_init_n, self.slip_deadband_m_s)
 
     @cached_property
     def slip_filter_params(self) -> SlipFilterParams:

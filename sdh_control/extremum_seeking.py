@@ -30,14 +30,18 @@ class ESCParams:
         best 50 on the nominal ball (its setting: the ``thesis`` preset of ``sim``); 70 here,
         the default controller's (with the load phase and the mass estimate).
     fn_init_n: initial reference [N] (2.45: m_nom g / mu_nom of the nominal ball).
+    deadband_m_s: the slip dead band ``eta_0`` of eq. RF4 [m/s]: a finger's filtered slip
+        raises the reference only by what it exceeds this (0: the thesis' law).
     """
 
     gamma_n_per_m: float = 70.0
     fn_init_n: float = 2.45
+    deadband_m_s: float = 0.0
 
     def __post_init__(self) -> None:
         require_nonnegative(self.gamma_n_per_m, "gamma_n_per_m")
         require_positive(self.fn_init_n, "fn_init_n")
+        require_nonnegative(self.deadband_m_s, "deadband_m_s")
 
 
 class ExtremumSeeking:
@@ -56,7 +60,9 @@ class ExtremumSeeking:
         self, eta1_f: float, eta2_f: float, dt_s: float, fn_limit_n: float = math.inf,
         gamma: float | None = None,
     ) -> float:
-        """Eq. 4-46 / 6-10, ``f_n,ref_dot = gamma (|eta_1,f| + |eta_2,f|)``, integrated over
+        """Eq. 4-46 / 6-10, ``f_n,ref_dot = gamma (|eta_1,f| + |eta_2,f|)``, with the dead band of
+        eq. RF4, ``f_n,ref_dot = gamma (max(|eta_1,f| - eta_0, 0) + max(|eta_2,f| - eta_0, 0))``
+        (``deadband_m_s`` = eta_0; 0: the thesis' law exactly), integrated over
         ``dt_s`` [s] with the filtered slips [m/s]; returns ``f_n,ref`` [N],
         whose increase stops at ``fn_limit_n`` (the hardware's largest achievable gripping
         force); the reference never decreases.
@@ -71,7 +77,11 @@ class ExtremumSeeking:
         if not math.isfinite((abs(eta1_f) + abs(eta2_f)) * dt_s * (self.params.gamma_n_per_m if gamma is None else gamma)):
             raise ValueError(f"eta1_f, eta2_f, dt_s ({eta1_f!r}, {eta2_f!r}, {dt_s!r}) overflow the reference's step")
         g = self.params.gamma_n_per_m if gamma is None else gamma
-        rate = g * (abs(eta1_f) + abs(eta2_f))
+        band = self.params.deadband_m_s
+        if band > 0.0:
+            rate = g * (max(abs(eta1_f) - band, 0.0) + max(abs(eta2_f) - band, 0.0))
+        else:
+            rate = g * (abs(eta1_f) + abs(eta2_f))
         # the hardware limit stops the increase; it never lowers the reference (a swinging load
         # can use up the torque budget for a moment, and letting go then would drop the item)
         self.fn_ref_n = max(self.fn_ref_n, min(self.fn_ref_n + rate * dt_s, fn_limit_n))

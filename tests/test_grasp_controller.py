@@ -421,3 +421,20 @@ def test_drop_gate_needs_the_item_below_its_desired_height(hand, dz, grows):
     outs = [ctl.grasp(meas(u=(U0 + 0.01 * k * DT,) * 2, t=k * DT), palm, MOVE) for k in range(100)]
     assert (outs[-1].fn_ref_n > outs[0].fn_ref_n) is grows
     assert bool(outs[-1].ct.error[1] < -0.001) is grows
+
+
+def test_slip_dead_band_is_eq_rf4() -> None:
+    """Eq. RF4: ``f_dot = gamma (max(|eta_1| - eta_0, 0) + max(|eta_2| - eta_0, 0))``; a zero band is
+    eq. 4-46 exactly; the controller passes ``slip_deadband_m_s`` to the law."""
+    from sdh_control.extremum_seeking import ESCParams, ExtremumSeeking
+
+    esc = ExtremumSeeking(ESCParams(100.0, 2.0, deadband_m_s=0.005))
+    assert esc.update(0.008, -0.003, 0.01) == pytest.approx(2.0 + 100.0 * 0.003 * 0.01, rel=1e-12)  # finger 1's excess
+    before = esc.fn_ref_n
+    assert esc.update(0.005, -0.0049, 0.01) == before  # both within the band: no change
+    assert esc.update(-0.007, 0.009, 0.01) == pytest.approx(before + 100.0 * (0.002 + 0.004) * 0.01, rel=1e-12)
+    thesis = ExtremumSeeking(ESCParams(100.0, 2.0))
+    assert thesis.update(0.008, -0.003, 0.01) == 2.0 + 100.0 * (0.008 + 0.003) * 0.01
+    assert ControllerConfig(slip_deadband_m_s=0.004).esc_params.deadband_m_s == 0.004
+    with pytest.raises(ValueError, match="slip_deadband_m_s"):
+        ControllerConfig(slip_deadband_m_s=-0.001)
