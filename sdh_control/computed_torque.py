@@ -234,6 +234,9 @@ class ComputedTorque:
         self._kp = gains.kp_vec
         self._kd = gains.kd_vec
         self._effort = model.limits.effort_nm.copy()
+        self._gravity_z = model.gravity_world[2]
+        self._qdd = np.zeros(model.nv)
+        self._carriage, self._fingers = _as_slice(model.carriage_idx), _as_slice(model.finger_idx)
 
     def compute(
         self,
@@ -293,21 +296,30 @@ class ComputedTorque:
             kin = grasp_kinematics(model, contacts, np.array([x[0], 0.0, x[1]]))
         else:
             kin = kinematics
-        kp, kd = self._kp, self._kd
+        return self._compute(q, v, x, x_dot, x_d, x_dot_d, x_ddot_d, fn_ref_n, a_c, kin, object_mass_kg)
+
+    def _compute(self, q: np.ndarray, v: np.ndarray, x: np.ndarray, x_dot: np.ndarray, x_d: np.ndarray,
+                 x_dot_d: np.ndarray, x_ddot_d: np.ndarray, fn_ref_n: float, a_c: np.ndarray, kin: GraspKinematics,
+                 object_mass_kg: float | None) -> CTResult:
+        """:meth:`compute` for arguments already checked (float arrays of the right shapes, a
+        non-negative float reference, a positive mass or None, the grasp kinematics): the
+        grasp controller's tick, whose arguments the controller checked or built itself. The
+        results are still checked."""
+        model = self.model
         e = np.empty
         err, acc_cmd, qdd_f = e(3), e(3), e(4)
         pose_control_accelerations(
-            x, x_dot, x_d, x_dot_d, x_ddot_d, kp, kd, kin.points, kin.rotations, kin.object_position,
+            x, x_dot, x_d, x_dot_d, x_ddot_d, self._kp, self._kd, kin.points, kin.rotations, kin.object_position,
             kin.drifts, float(x_dot[2]), kin.J, kin.J_carriage, a_c,
             err, acc_cmd, qdd_f,
         )
         if not math.isfinite(sum(err.tolist()) + sum(acc_cmd.tolist()) + sum(qdd_f.tolist())):
             _refuse(q, v, x, x_dot, x_d, x_dot_d, x_ddot_d, a_c, (err, acc_cmd, qdd_f))
-        qdd = np.zeros(model.nv)
-        qdd[model.carriage_idx] = a_c
-        qdd[model.finger_idx] = qdd_f
-        tau_g = model._rnea(q, v, qdd)[model.finger_idx]  # tau checked below
-        w_o = _object_dynamics(self.obj, acc_cmd, model.gravity_world[2], object_mass_kg)
+        qdd = self._qdd  # the joint accelerations for RNEA, filled in full every tick
+        qdd[self._carriage] = a_c
+        qdd[self._fingers] = qdd_f
+        tau_g = model._rnea(q, v, qdd)[self._fingers]  # tau checked below
+        w_o = _object_dynamics(self.obj, acc_cmd, self._gravity_z, object_mass_kg)
         tau_sat, tau, tau_grip, wrench, f_object, fn_int = e(4), e(4), e(4), e(3), e(4), e(1)
         computed_torque_terms(
             kin.J, kin.G, kin.G_pinv, kin.points, kin.rotations, tau_g, w_o, float(fn_ref_n),
@@ -331,6 +343,15 @@ class ComputedTorque:
 
 
 _ND, _F64 = np.ndarray, np.dtype(np.float64)
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """A run of consecutive indices as a slice (a basic index: cheaper than an index array,
+    the same elements), any other index array as it is."""
+    lo = int(index[0])
+    if index.tolist() == list(range(lo, lo + len(index))):
+        return slice(lo, lo + len(index))
+    return index
 _ARGS = ("q", "v", "x", "x_dot", "x_d", "x_dot_d", "x_ddot_d", "carriage_acc")
 
 

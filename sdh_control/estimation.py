@@ -110,12 +110,12 @@ class ObjectEstimator:
             return ObjectEstimate(False, _NAN3.copy(), _NAN3.copy(), math.nan, contacts, None)
         model = self.model
         model._update(meas.q, meas.v)  # a Measurement's q, v are checked finite float arrays
-        pair = (contacts[0], contacts[1])
+        pair = c1, c2 = (contacts[0], contacts[1])
         e = np.empty
         points, rotations, J, Jc, drifts, centre, G, Gp, pose, twist = (
             e((2, 3)), e((2, 3, 3)), e((4, 4)), e((4, 2)), e((2, 3)), e(3), e((3, 4)), e((4, 3)), e(3), e(3))
         radius, gqm = estimate_terms(
-            *model.contact_frame_data(pair), model.parent_frame_motions((pair[0].pad, pair[1].pad)),
+            *model._grasp_frame_data(c1.pad, c1.u_m, c1.v_m, c2.pad, c2.u_m, c2.v_m),
             model.finger_column_table, model.carriage_idx, meas.v,
             points, rotations, J, Jc, drifts, centre, G, Gp, pose, twist,
         )

@@ -352,10 +352,13 @@ class GraspController:
         x_d = np.array([pos_d[0] + off[0], pos_d[1] + off[1], off[2]])
         xdot_d = np.array([vel_d[0], vel_d[1], 0.0])
         xddot_d = np.array([acc_d[0], acc_d[1], 0.0])
-        return self.ct.compute(
-            meas.q, meas.v, est.contacts, pose, est.twist, x_d, xdot_d, xddot_d, fn_ref,
-            carriage_acc=np.array(acc_d), kinematics=est.kinematics, object_mass_kg=self.mass.mass_kg,
-        )
+        # the law's own checks once, here: the measurement, set-point and estimate are checked
+        # float arrays, the mass estimate stays within its positive bounds; the reference is
+        # computed here, so it is checked here
+        if not (type(fn_ref) is float and fn_ref >= 0.0 and fn_ref != math.inf):
+            fn_ref = require_nonnegative(fn_ref, "fn_ref_n")
+        return self.ct._compute(meas.q, meas.v, pose, est.twist, x_d, xdot_d, xddot_d, fn_ref,
+                                np.array(acc_d, dtype=float), est.kinematics, self.mass.mass_kg)
 
     # ------------------------------------------------------------------ place
     def place(

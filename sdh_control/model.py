@@ -2,12 +2,10 @@
 
 ``HandModel`` wraps a ``pinocchio.Model`` built from the shipped URDF (``sdh_control.urdf``)
 and gives the quantities the controllers need, by joint and frame *name*: pad placements,
-the phalanx frames' Jacobians and motions under any two pad points (in one pass, from which
-:func:`sdh_control.planar_kernels.contact_kinematics` and
-:func:`~sdh_control.planar_kernels.point_drifts` form the hand Jacobian and its drift at the
-contact, which follows the centre of pressure and so is not a fixed frame), the mass matrix,
-nonlinear effects, gravity, the Coriolis matrix and RNEA, which sees the carriage (palm)
-acceleration.
+the phalanx frames' Jacobians and motions under any two pad points (in one pass; from them
+:mod:`sdh_control.planar_kernels` forms the hand Jacobian and its drift at the contact, which
+follows the centre of pressure), the mass matrix, nonlinear effects, gravity, the Coriolis
+matrix and RNEA, which sees the carriage (palm) acceleration.
 
 Conventions (docs/conventions.md): ``q = [carriage_x, carriage_z, f1_proximal, f1_distal,
 f2_proximal, f2_distal]``; finger angles positive closing; world z up; pad frames with x the
@@ -17,8 +15,7 @@ Usage pattern: call :meth:`HandModel.update` once per control step with the meas
 ``q, v``; the kinematic queries (placements, Jacobians, drifts) then read the cached data.
 The dynamics methods take ``q`` (and ``v``) explicitly. Only the stage that calls
 :meth:`HandModel.update` reads the kinematic queries (the estimator, or
-:func:`sdh_control.grasp_kinematics.grasp_kinematics` right after an update); what it reads
-travels on as arguments.
+:func:`sdh_control.grasp_kinematics.grasp_kinematics`); what it reads travels on as arguments.
 """
 
 from __future__ import annotations
@@ -222,17 +219,19 @@ class HandModel:
         return self._data
 
     def _bind_frames(self) -> None:
-        """References into ``data.oMf`` for the pad and phalanx frames: Pinocchio returns the
-        stored SE3, updated in place by every forward-kinematics pass, so a read in the
-        control tick saves one indexing. They belong to this ``data``: a copy or an unpickled
-        model binds its own (:meth:`__setstate__`)."""
-        self._pad_oMf = {pad: self.data.oMf[self.frame_id(pad)] for pad in PAD_FRAMES}
-        self._parent_oMf = {pad: self.data.oMf[fid] for pad, fid in self._pad_parent_frame.items()}
+        """References into ``data.oMf`` for the pad and phalanx frames (Pinocchio's stored SE3,
+        updated in place by forward kinematics) and the buffers of the tick's reads: a copy or
+        an unpickled model binds its own (:meth:`__setstate__`)."""
+        oMf, parent = self.data.oMf, self._pad_parent_frame
+        #: per pad, what a control tick reads: its placement, its phalanx frame's placement and id
+        self._pad_reads = {pad: (oMf[self.frame_id(pad)], oMf[parent[pad]], parent[pad]) for pad in PAD_FRAMES}
+        motion = np.empty((2, 5, 3))  # the arrays :meth:`_grasp_frame_data` fills, allocated once
+        self._frame_buffers = (np.empty((2, 3, 3)), np.empty((2, 3)), np.empty((2, 3)), np.empty((2, 6, self.nv)),
+                               np.empty((2, 3)), motion)
+        self._motion_flat = motion.reshape(2, 15)  # a view: rows of (position, v, w, a, alpha)
 
     def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        del state["_pad_oMf"], state["_parent_oMf"]
-        return state
+        return {k: v for k, v in self.__dict__.items() if k not in ("_pad_reads", "_frame_buffers", "_motion_flat")}
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
@@ -300,28 +299,32 @@ class HandModel:
         return self.placement(pad).rotation[:, 0].copy()
 
     def contact_frame_data(self, points: tuple[PadPoint, PadPoint]) -> tuple[np.ndarray, ...]:
-        """For two pad points, in one pass (after :meth:`update`): the pad frames' world
-        rotations (2, 3, 3) and positions (2, 3) [m], the points in their pad frames (2, 3)
-        [m], and the phalanx frames' world-aligned Jacobians (2, 6, nv) and positions (2, 3)
-        [m] (as :meth:`placement`, :attr:`PadPoint.local` and the phalanx frame's
-        ``pinocchio.getFrameJacobian``)."""
+        """For two pad points (after :meth:`update`): the pad frames' world rotations (2, 3, 3)
+        and positions (2, 3) [m], the points in their pad frames (2, 3) [m], the phalanx
+        frames' world-aligned Jacobians (2, 6, nv) and positions (2, 3) [m]."""
         if len(points) != 2 or type(points[0]) is not PadPoint or type(points[1]) is not PadPoint:
             raise ValueError(f"points must be two PadPoints, got {points!r}")
-        pad_rot = np.empty((2, 3, 3))
-        pad_pos = np.empty((2, 3))
-        local = np.empty((2, 3))
-        parent_jac = np.empty((2, 6, self.nv))
-        parent_pos = np.empty((2, 3))
+        a, b = points
+        return tuple(x.copy() for x in self._grasp_frame_data(a.pad, a.u_m, a.v_m, b.pad, b.u_m, b.v_m)[:5])
+
+    def _grasp_frame_data(self, pad_1: str, u_1: float, v_1: float, pad_2: str, u_2: float, v_2: float
+                          ) -> tuple[np.ndarray, ...]:
+        """:meth:`contact_frame_data` of two pad points, unchecked, and :meth:`parent_frame_motions`
+        of their pads in one pass, into arrays this model owns (overwritten by the next call:
+        the caller, the estimator's kernel, uses them at once)."""
         model, data = self.model, self.data
-        for i, p in enumerate(points):
-            pad = p.pad
-            placement = self._pad_oMf[pad]
+        pad_rot, pad_pos, local, parent_jac, parent_pos, _motion = bufs = self._frame_buffers
+        flat = self._motion_flat
+        for i, pad, u, v in ((0, pad_1, u_1, v_1), (1, pad_2, u_2, v_2)):
+            placement, parent, fid = self._pad_reads[pad]
             pad_rot[i] = placement.rotation
             pad_pos[i] = placement.translation
-            local[i] = (0.0, p.u_m, p.v_m)
-            parent_jac[i] = pin.getFrameJacobian(model, data, self._pad_parent_frame[pad], _LWA)
-            parent_pos[i] = self._parent_oMf[pad].translation
-        return pad_rot, pad_pos, local, parent_jac, parent_pos
+            local[i] = (0.0, u, v)
+            parent_jac[i] = pin.getFrameJacobian(model, data, fid, _LWA)
+            flat[i, 0:3] = parent_pos[i] = parent.translation
+            flat[i, 3:9] = pin.getFrameVelocity(model, data, fid, _LWA).vector
+            flat[i, 9:15] = pin.getFrameAcceleration(model, data, fid, _LWA).vector
+        return bufs
 
     def parent_frame_motions(self, pads: Sequence[str]) -> np.ndarray:
         """Motion of several pads' phalanx frames as one array (n, 5, 3): world position [m],
@@ -334,8 +337,8 @@ class HandModel:
         out = np.empty((len(pads), 5, 3))
         flat = out.reshape(len(pads), 15)  # a view: rows of (position, v, w, a, alpha)
         for i, pad in enumerate(pads):
-            fid = self._pad_parent_frame[pad]
-            flat[i, 0:3] = self._parent_oMf[pad].translation
+            _placement, parent, fid = self._pad_reads[pad]
+            flat[i, 0:3] = parent.translation
             flat[i, 3:9] = pin.getFrameVelocity(model, data, fid, _LWA).vector
             flat[i, 9:15] = pin.getFrameAcceleration(model, data, fid, _LWA).vector
         return out
