@@ -44,6 +44,7 @@ from sdh_control.validation import (
     require_positive,
     require_real,
     require_type,
+    unchecked_constructor,
 )
 
 __all__ = [
@@ -328,21 +329,12 @@ class ComputedTorque:
         )
         if not math.isfinite(sum(tau.tolist())):  # an actuator never gets NaN
             _refuse(q, v, x, x_dot, x_d, x_dot_d, x_ddot_d, a_c, (tau,))
-        return CTResult(
-            tau_nm=tau_sat,
-            tau_unsaturated_nm=tau,
-            tau_grip_nm=tau_grip,
-            wrench=wrench,
-            contact_forces=f_object,
-            acceleration_cmd=acc_cmd,
-            error=err,
-            saturated=tau_sat.tolist() != tau.tolist(),
-            kinematics=kin,
-            grip_internal_n=float(fn_int[0]),
-        )
+        return _CT_RESULT(tau_sat, tau, tau_grip, wrench, f_object, acc_cmd, err, tau_sat.tolist() != tau.tolist(), kin,
+                          float(fn_int[0]))
 
 
 _ND, _F64 = np.ndarray, np.dtype(np.float64)
+_CT_RESULT = unchecked_constructor(CTResult)  # the tick's result: its arrays are the kernels' own
 
 
 def _as_slice(index: np.ndarray) -> slice | np.ndarray:

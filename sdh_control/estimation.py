@@ -31,6 +31,7 @@ from sdh_control.validation import (
     require_nonnegative,
     require_positive,
     require_type,
+    unchecked_constructor,
 )
 
 __all__ = ["ObjectEstimate", "ObjectEstimator", "MassAdaptation", "finger_contacts", "sphere_centre"]
@@ -51,6 +52,10 @@ def sphere_centre(points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, 
     return centre, radius
 
 
+_PAD_POINT = unchecked_constructor(PadPoint)  # a pad name below and a reading's finite COP
+_DISTAL, _PROXIMAL = {1: "f1_distal_pad", 2: "f2_distal_pad"}, {1: "f1_proximal_pad", 2: "f2_proximal_pad"}
+
+
 def finger_contacts(meas: Measurement) -> tuple[PadPoint | None, PadPoint | None]:
     """Each finger's contact as the COP of its more loaded pad in contact (None if neither)."""
     out: list[PadPoint | None] = []
@@ -58,9 +63,9 @@ def finger_contacts(meas: Measurement) -> tuple[PadPoint | None, PadPoint | None
         prox, dist = meas.pads[2 * (finger - 1)], meas.pads[2 * (finger - 1) + 1]
         best = None
         if dist.in_contact and (not prox.in_contact or dist.force_n >= prox.force_n):
-            best = PadPoint(f"f{finger}_distal_pad", dist.cop_m[0], dist.cop_m[1])
+            best = _PAD_POINT(_DISTAL[finger], dist.cop_m[0], dist.cop_m[1])
         elif prox.in_contact:
-            best = PadPoint(f"f{finger}_proximal_pad", prox.cop_m[0], prox.cop_m[1])
+            best = _PAD_POINT(_PROXIMAL[finger], prox.cop_m[0], prox.cop_m[1])
         out.append(best)
     return out[0], out[1]
 
@@ -88,6 +93,8 @@ class ObjectEstimate:
 
 
 _NAN3 = np.full(3, np.nan)
+# the estimate's records, from the kernel's arrays of the shapes GraspKinematics checks
+_ESTIMATE, _KINEMATICS = unchecked_constructor(ObjectEstimate), unchecked_constructor(GraspKinematics)
 
 
 class ObjectEstimator:
@@ -107,7 +114,7 @@ class ObjectEstimator:
             require_type(meas, Measurement, "meas")
         contacts = finger_contacts(meas)
         if contacts[0] is None or contacts[1] is None:
-            return ObjectEstimate(False, _NAN3.copy(), _NAN3.copy(), math.nan, contacts, None)
+            return _ESTIMATE(False, _NAN3.copy(), _NAN3.copy(), math.nan, contacts, None)
         model = self.model
         model._update(meas.q, meas.v)  # a Measurement's q, v are checked finite float arrays
         pair = c1, c2 = (contacts[0], contacts[1])
@@ -119,8 +126,8 @@ class ObjectEstimator:
             model.finger_column_table, model.carriage_idx, meas.v,
             points, rotations, J, Jc, drifts, centre, G, Gp, pose, twist,
         )
-        kin = GraspKinematics(pair, centre, points, rotations, G, J, Jc, drifts)._seed(Gp, gqm)
-        return ObjectEstimate(True, pose, twist, radius, contacts, kin)
+        kin = _KINEMATICS(pair, centre, points, rotations, G, J, Jc, drifts)._seed(Gp, gqm)
+        return _ESTIMATE(True, pose, twist, radius, contacts, kin)
 
 
 class MassAdaptation:

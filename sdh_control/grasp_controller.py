@@ -51,6 +51,7 @@ from sdh_control.validation import (
     require_positive,
     require_setpoint,
     require_type,
+    unchecked_constructor,
 )
 
 __all__ = ["ControlOutput", "ControllerMode", "GraspController", "GRASP_MODES"]
@@ -98,6 +99,9 @@ class ControlOutput:
     ct: CTResult | None
     gqm: float
     slipping: bool
+
+
+_OUTPUT = unchecked_constructor(ControlOutput)  # every tick's output, from the controller's own values
 
 
 class GraspController:
@@ -181,7 +185,7 @@ class GraspController:
         q, v = meas.q, meas.v
         tau = self.model.gravity(q)[self._fi] + c.close_kp * (self._q_ref - q[self._fi]) - c.close_kd * v[self._fi]
         raw, filt = self._slips(meas)
-        return ControlOutput(np.clip(tau, -self._effort, self._effort), math.nan, raw, filt, self.mass.mass_kg,
+        return _OUTPUT(np.clip(tau, -self._effort, self._effort), math.nan, raw, filt, self.mass.mass_kg,
                              None, None, math.nan, False)
 
     def _close_speed(self, j: int) -> float:
@@ -268,7 +272,7 @@ class GraspController:
         est = self.estimator.estimate(meas)
         if not est.valid:
             tau = self.model.gravity(q)[self._fi]
-            return ControlOutput(tau, self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
+            return _OUTPUT(tau, self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
         if mode is _LOAD and self._mode is not _LOAD:
             # the item is about to leave the floor: hold it where it sits now
             self._capture(est, q)
@@ -322,7 +326,7 @@ class GraspController:
                 self.mass.rate = c.mass_rate_load if mode is _LOAD else c.mass_rate
                 self.mass.update(res.error[1], dt)
         self.fn_ref_n = fn_ref
-        return ControlOutput(
+        return _OUTPUT(
             res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res,
             est.kinematics.gqm(), self.slipping,
         )
@@ -383,10 +387,10 @@ class GraspController:
         fn_ref = float(fn_ref_n)
         if not est.valid:
             tau = self.model.gravity(q)[self._fi]
-            return ControlOutput(tau, fn_ref, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
+            return _OUTPUT(tau, fn_ref, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
         res = self._computed_torque(meas, est, est.pose, palm_setpoint, fn_ref)
         self.fn_ref_n = fn_ref
-        return ControlOutput(res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res, est.kinematics.gqm(), self.slipping)
+        return _OUTPUT(res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res, est.kinematics.gqm(), self.slipping)
 
     def open(self, meas: Measurement, speed_rad_s: float, opening_rad: float) -> ControlOutput:
         """Open both fingers in joint space: from the angles of the first call, the proximal

@@ -25,12 +25,14 @@ these few helpers are written here, once, for both packages.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from numbers import Integral, Real
 
 import numpy as np
 
 __all__ = [
+    "unchecked_constructor",
     "require_finite",
     "require_positive",
     "require_nonnegative",
@@ -218,3 +220,21 @@ class UnknownNameError(KeyError, ValueError):
 
     def __str__(self) -> str:  # KeyError's own quotes the message
         return str(self.args[0]) if self.args else ""
+
+
+def unchecked_constructor(cls: type):
+    """A positional constructor of the frozen dataclass ``cls`` that fills every field (all
+    given, in field order) without the generated ``__init__`` (one ``object.__setattr__``
+    per field) and without ``__post_init__``: for records the library builds every control
+    tick from values it computed or checked itself (check once, at the boundary). The object
+    is the same as the checked constructor's: frozen, equal, ``dataclasses.replace`` works."""
+    names = tuple(f.name for f in dataclasses.fields(cls))
+    new = object.__new__
+
+    def build(*values):
+        obj = new(cls)
+        obj.__dict__.update(zip(names, values, strict=True))
+        return obj
+
+    build.__qualname__ = build.__name__ = f"unchecked_{cls.__name__}"
+    return build

@@ -69,3 +69,25 @@ def test_unchecked_computed_torque_equals_the_checked_one(hand: HandModel, seed:
     again = ct._compute(q, v, x, x_dot, x_d, xd_d, xdd_d, fn, a_c, kin, mass)
     assert again.tau_nm is not got.tau_nm  # each result owns its arrays
     np.testing.assert_array_equal(again.tau_nm, got.tau_nm)
+
+
+def test_unchecked_records_equal_the_checked_ones() -> None:
+    """The tick's records built without __init__ are the same objects as the checked
+    constructor's: equal, frozen, replaceable; a wrong number of values is refused."""
+    import dataclasses
+
+    from sdh_control.grasp_controller import ControlOutput
+    from sdh_control.validation import unchecked_constructor
+
+    values = (np.arange(4.0), 2.5, (0.1, -0.2), (0.01, 0.0), 0.3, None, None, 0.7, False)
+    fast = unchecked_constructor(ControlOutput)(*values)
+    slow = ControlOutput(*values)
+    assert type(fast) is ControlOutput
+    assert [getattr(fast, f.name) is getattr(slow, f.name) for f in dataclasses.fields(ControlOutput)] == [True] * 9
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.gqm = 1.0  # type: ignore[misc]
+    assert dataclasses.replace(fast, gqm=0.5).gqm == 0.5
+    pad = unchecked_constructor(PadPoint)("f1_distal_pad", 0.01, 0.002)
+    assert pad == PadPoint("f1_distal_pad", 0.01, 0.002)
+    with pytest.raises(ValueError):
+        unchecked_constructor(PadPoint)("f1_distal_pad", 0.01)

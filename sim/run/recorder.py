@@ -15,11 +15,14 @@ __all__ = ["Recorder", "finger_contact_summary"]
 
 
 class Recorder:
-    """Preallocated time series, filled one row per recorded step (grown when full).
+    """The time series, one row per recorded step: kept as the rows' tuples and the sphere
+    arrays they come with, turned into arrays a block at a time (every ``BLOCK`` rows) and
+    when the result is read (no per-row array writes).
 
     Parameters
     ----------
-    n: expected number of rows; n_spheres: spheres of the item (their centres are kept too).
+    n: expected number of rows (unused since the rows are kept in blocks; kept for callers);
+    n_spheres: spheres of the item (their centres are kept too).
     """
 
     FIELDS = (
@@ -29,21 +32,32 @@ class Recorder:
         "q_1", "q_2", "q_3", "q_4", "mass_est",
         "c1_x", "c1_z", "c1_fx", "c1_fz", "c2_x", "c2_z", "c2_fx", "c2_fz", "floor_fn",
     )
+    BLOCK = 1024  # rows per array block
 
     def __init__(self, n: int, n_spheres: int) -> None:
-        self.buf = np.full((n, len(self.FIELDS)), np.nan)
-        self.spheres = np.full((n, n_spheres, 2), np.nan)
+        self.n_spheres = n_spheres
+        self._rows: list[tuple[float, ...]] = []
+        self._spheres: list[np.ndarray] = []
+        self._blocks: list[tuple[np.ndarray, np.ndarray]] = []  # (rows, sphere (x, z)) arrays
         self.n = 0
 
     def add(self, spheres: np.ndarray, row: tuple[float, ...]) -> None:
-        """One row, the values in ``FIELDS`` order, and the sphere centres (n, 3) [m]."""
-        i = self.n
-        if i >= len(self.buf):
-            self.buf = np.concatenate([self.buf, np.full_like(self.buf, np.nan)])
-            self.spheres = np.concatenate([self.spheres, np.full_like(self.spheres, np.nan)])
-        self.buf[i] = row
-        self.spheres[i] = spheres[:, ::2]  # (x, z) of each sphere
+        """One row, the values in ``FIELDS`` order, and the sphere centres (n, 3) [m] (an array
+        the caller does not change afterwards: it is kept until its block is built)."""
+        self._rows.append(row)
+        self._spheres.append(spheres)
         self.n += 1
+        if len(self._rows) == self.BLOCK:
+            self._flush()
+
+    def _flush(self) -> None:
+        """The rows kept so far as one block of arrays."""
+        if self._rows:
+            rows = np.array(self._rows, dtype=float)
+            if rows.shape[1] != len(self.FIELDS):
+                raise ValueError(f"a recorder row must hold {len(self.FIELDS)} values, got {rows.shape[1]}")
+            self._blocks.append((rows, np.array(self._spheres, dtype=float)[:, :, ::2]))  # (x, z) of each sphere
+            self._rows, self._spheres = [], []
 
     def add_tick(
         self, t: float, phase_index: int, out: ControlOutput, meas: Measurement, contacts: list[TrueContact],
@@ -69,8 +83,14 @@ class Recorder:
 
     def result(self, radii_m: np.ndarray) -> dict[str, np.ndarray]:
         """The series by field name, ``spheres_xz`` (rows, spheres, 2) and ``radii_m``."""
-        out = {k: self.buf[: self.n, j].copy() for j, k in enumerate(self.FIELDS)}
-        out["spheres_xz"] = self.spheres[: self.n].copy()
+        self._flush()
+        if self._blocks:
+            buf = np.concatenate([b[0] for b in self._blocks])
+            spheres = np.concatenate([b[1] for b in self._blocks])
+        else:
+            buf, spheres = np.empty((0, len(self.FIELDS))), np.empty((0, self.n_spheres, 2))
+        out = {k: buf[:, j].copy() for j, k in enumerate(self.FIELDS)}
+        out["spheres_xz"] = spheres
         out["radii_m"] = radii_m
         return out
 
