@@ -366,7 +366,11 @@ def max_grip_force(result: CTResult, fn_ref_n: float, effort_nm: np.ndarray) -> 
     if not isinstance(result, CTResult):
         raise ValueError(f"result must be a CTResult, got {type(result).__name__}")
     effort = require_finite_vector(effort_nm, "effort_nm", result.tau_grip_nm.shape[0])
-    fn_ref_n = require_nonnegative(fn_ref_n, "fn_ref_n")
+    return _max_grip_force(result, require_nonnegative(fn_ref_n, "fn_ref_n"), effort)
+
+
+def _max_grip_force(result: CTResult, fn_ref_n: float, effort: np.ndarray) -> float:
+    """:func:`max_grip_force` for checked arguments (the grasp controller's tick)."""
     fn_int = result.grip_internal_n if math.isfinite(result.grip_internal_n) else fn_ref_n
     share = fn_ref_n - fn_int
     return max_grip(result.tau_grip_nm, result.tau_unsaturated_nm, fn_int, effort) + share

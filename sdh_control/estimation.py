@@ -168,6 +168,11 @@ class MassAdaptation:
         require_finite(error_z_m, "error_z_m")
         require_positive(dt_s, "dt_s")
         require_nonnegative(self.rate, "rate")  # an attribute the controller sets per mode
+        return self._advance(error_z_m, dt_s)
+
+    def _advance(self, error_z_m: float, dt_s: float) -> float:
+        """:meth:`update` for checked arguments: the grasp controller's tick (a checked pose
+        error, its config's time step and rates)."""
         m = self.mass_kg - self.rate * error_z_m * dt_s
         self.mass_kg = min(max(m, self.bounds[0]), self.bounds[1])
         return self.mass_kg

@@ -36,7 +36,7 @@ from enum import Enum
 import numpy as np
 
 from sdh_control.closing import gentle_close_speed
-from sdh_control.computed_torque import ComputedTorque, CTResult, max_grip_force
+from sdh_control.computed_torque import ComputedTorque, CTResult, _max_grip_force
 from sdh_control.config import ControllerConfig
 from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator
 from sdh_control.extremum_seeking import ExtremumSeeking
@@ -320,11 +320,11 @@ class GraspController:
                     self.esc.relax(floor, c.leak_per_s, dt)
             if mode is _LOAD and c.load_mass_always:
                 self.mass.rate = c.mass_rate_load
-                self.mass.update(res.error[1], dt)
+                self.mass._advance(res.error[1], dt)
             elif not self.slipping:
                 # the pose error tells the weight only while the item sits still on the pads
                 self.mass.rate = c.mass_rate_load if mode is _LOAD else c.mass_rate
-                self.mass.update(res.error[1], dt)
+                self.mass._advance(res.error[1], dt)
         self.fn_ref_n = fn_ref
         return _OUTPUT(
             res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res,
@@ -334,7 +334,7 @@ class GraspController:
     def _hardware_limit(self, res: CTResult, fn_ref: float) -> float:
         """The largest reference the finger torques allow at this tick's grasp [N], kept for
         the next tick's feed-forward (eq. RF2)."""
-        self._fn_hw = max_grip_force(res, fn_ref, self._effort)
+        self._fn_hw = _max_grip_force(res, fn_ref, self._effort)  # fn_ref checked, effort the model's
         return self._fn_hw
 
     def _feedforward(self, acc_z: float) -> float:
