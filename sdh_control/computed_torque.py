@@ -236,7 +236,7 @@ class ComputedTorque:
         self._kd = gains.kd_vec
         self._effort = model.limits.effort_nm.copy()
         self._gravity_z = model.gravity_world[2]
-        self._qdd = np.zeros(model.nv)
+        self._qdd, self._qdd_f, self._fn_int = np.zeros(model.nv), np.empty(4), np.empty(1)  # the tick's scratch
         self._carriage, self._fingers = _as_slice(model.carriage_idx), _as_slice(model.finger_idx)
 
     def compute(
@@ -308,7 +308,8 @@ class ComputedTorque:
         results are still checked."""
         model = self.model
         e = np.empty
-        err, acc_cmd, qdd_f = e(3), e(3), e(4)
+        err, acc_cmd = e(3), e(3)  # kept by the result, as are the torque terms below
+        qdd_f, fn_int = self._qdd_f, self._fn_int  # read here, not kept
         pose_control_accelerations(
             x, x_dot, x_d, x_dot_d, x_ddot_d, self._kp, self._kd, kin.points, kin.rotations, kin.object_position,
             kin.drifts, float(x_dot[2]), kin.J, kin.J_carriage, a_c,
@@ -321,7 +322,7 @@ class ComputedTorque:
         qdd[self._fingers] = qdd_f
         tau_g = model._rnea(q, v, qdd)[self._fingers]  # tau checked below
         w_o = _object_dynamics(self.obj, acc_cmd, self._gravity_z, object_mass_kg)
-        tau_sat, tau, tau_grip, wrench, f_object, fn_int = e(4), e(4), e(4), e(3), e(4), e(1)
+        tau_sat, tau, tau_grip, wrench, f_object = e(4), e(4), e(4), e(3), e(4)
         computed_torque_terms(
             kin.J, kin.G, kin.G_pinv, kin.points, kin.rotations, tau_g, w_o, float(fn_ref_n),
             self._effort, self.compensate_finger_squeeze, self.reference_is_total_normal,

@@ -142,6 +142,8 @@ class GraspController:
         self.reanchors = 0
         self.fn_ref_n = math.nan
         self._open_from: np.ndarray | None = None  # finger angles where the opening began
+        # the computed torque's desired pose, rate and acceleration and the palm acceleration
+        self._desired = (np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(2))
 
     # ------------------------------------------------------------------ slip
     def _slips(self, meas: Measurement) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -353,16 +355,17 @@ class GraspController:
         acceleration fed to RNEA, the mass estimate as the object's mass."""
         pos_d, vel_d, acc_d = palm_setpoint
         off = self.x_offset
-        x_d = np.array([pos_d[0] + off[0], pos_d[1] + off[1], off[2]])
-        xdot_d = np.array([vel_d[0], vel_d[1], 0.0])
-        xddot_d = np.array([acc_d[0], acc_d[1], 0.0])
+        x_d, xdot_d, xddot_d, a_c = self._desired  # filled in full: the law reads them, keeps none
+        x_d[0], x_d[1], x_d[2] = pos_d[0] + off[0], pos_d[1] + off[1], off[2]
+        xdot_d[0], xdot_d[1] = vel_d
+        xddot_d[0], xddot_d[1] = a_c[0], a_c[1] = acc_d
         # the law's own checks once, here: the measurement, set-point and estimate are checked
         # float arrays, the mass estimate stays within its positive bounds; the reference is
         # computed here, so it is checked here
         if not (type(fn_ref) is float and fn_ref >= 0.0 and fn_ref != math.inf):
             fn_ref = require_nonnegative(fn_ref, "fn_ref_n")
-        return self.ct._compute(meas.q, meas.v, pose, est.twist, x_d, xdot_d, xddot_d, fn_ref,
-                                np.array(acc_d, dtype=float), est.kinematics, self.mass.mass_kg)
+        return self.ct._compute(meas.q, meas.v, pose, est.twist, x_d, xdot_d, xddot_d, fn_ref, a_c, est.kinematics,
+                                self.mass.mass_kg)
 
     # ------------------------------------------------------------------ place
     def place(

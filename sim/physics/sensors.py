@@ -225,14 +225,15 @@ class PadSensors:
         arithmetic)."""
         args = self._synth_args[pad]
         floor, pitch = self._min_patch[pad], args[4]
-
-        def radius(c: TrueContact) -> float:
-            return patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor)
-
         if len(mine) == 1:  # the usual case: no patch array to build
             c = mine[0]
-            return pad_frame_one(*args, c.u_m, c.v_m, c.normal_force_n, radius(c), GL_NODES, GL_WEIGHTS)
-        patches = np.array([(c.u_m, c.v_m, c.normal_force_n, radius(c)) for c in mine]).reshape(-1, 4)
+            pen, r = c.penetration_m, c.radius_m
+            radius = patch_radius_unchecked(pen if pen > 1e-9 else 1e-9, r if r > 0 else pitch, floor)
+            return pad_frame_one(*args, c.u_m, c.v_m, c.normal_force_n, radius, GL_NODES, GL_WEIGHTS)
+        patches = np.array([
+            (c.u_m, c.v_m, c.normal_force_n,
+             patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor))
+            for c in mine]).reshape(-1, 4)
         return pad_frame_into(*args, patches, GL_NODES, GL_WEIGHTS)
 
     def measure(self) -> SensorReadout:
