@@ -147,7 +147,7 @@ class GraspController:
 
     # ------------------------------------------------------------------ slip
     def _slips(self, meas: Measurement) -> tuple[tuple[float, float], tuple[float, float]]:
-        return self.slip.update(meas.time_s, meas.pads, meas.pad_time_s)
+        return self.slip._update(meas.time_s, meas.pads, meas.pad_time_s)  # a Measurement is checked
 
     # ------------------------------------------------------------------ close
     def close(self, meas: Measurement) -> tuple[ControlOutput, bool]:

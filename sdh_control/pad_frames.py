@@ -116,13 +116,21 @@ class PadSlipEstimator:
         time_s = require_finite(time_s, "time_s")
         if pad_time_s is not None:
             pad_time_s = require_finite(pad_time_s, "pad_time_s")
+        return self._update(time_s, pads, pad_time_s)
+
+    def _update(self, time_s: float, pads: tuple[PadReading, ...], pad_time_s: float | None
+                ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """:meth:`update` for checked arguments: a :class:`~sdh_control.measurement.Measurement`'s
+        time, pads and frame time (the grasp controller's tick)."""
         if pad_time_s is None:
-            raw = [0.0] * 4
-            filt = [0.0] * 4
-            for i, pad in enumerate(pads):
-                raw[i], filt[i] = self._fixed[i].update(pad.cop_m[0], pad.in_contact)
+            f0, f1, f2, f3 = self._fixed
+            p0, p1, p2, p3 = pads
+            r0, y0 = f0.update(p0.cop_m[0], p0.in_contact)
+            r1, y1 = f1.update(p1.cop_m[0], p1.in_contact)
+            r2, y2 = f2.update(p2.cop_m[0], p2.in_contact)
+            r3, y3 = f3.update(p3.cop_m[0], p3.in_contact)
             self.age_s = 0.0
-            return (raw[0] + raw[1], raw[2] + raw[3]), (filt[0] + filt[1], filt[2] + filt[3])
+            return (r0 + r1, r2 + r3), (y0 + y1, y2 + y3)
         if self._last_t is None or pad_time_s > self._last_t:
             raw = [0.0] * 4
             filt = [0.0] * 4
