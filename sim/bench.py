@@ -21,6 +21,9 @@ Measured, in one process on one core unless stated, with several repetitions and
   ``overhead_floor_ratio`` = (bare step + I/O + model calls) / bare step, in the terms of
   ``overhead_ratio``: the ratio a loop on pybullet's and Pinocchio's Python APIs cannot beat
   before any pad, estimator or controller arithmetic;
+- ``beyond_step_us``: the loop's cost beyond the bare step split into the I/O floor, the
+  Pinocchio calls and the rest (Python and compiled kernels), beside what the ratio target
+  of 2.0 allows (one bare step): the measured costs that stand in the way of that target;
 - ``sweep_runs_per_min``: a small sweep of nominal-ball picks with 1 and 2 worker processes;
 - ``peak_rss_mb``: the peak resident memory of this process and of its workers.
 """
@@ -43,7 +46,7 @@ from sim.cli import interruptible
 from sim.config.scenario_config import ScenarioConfig
 from sim.loader import one_line
 
-__all__ = ["main", "run", "measure_loop", "measure_io_floor", "measure_rtf", "measure_sweep"]
+__all__ = ["main", "run", "measure_loop", "measure_io_floor", "measure_rtf", "measure_sweep", "beyond_step"]
 
 
 def _pick(product: str, dt_s: float, time_stages: bool = False):
@@ -192,6 +195,16 @@ def measure_sweep(workers: Sequence[int], runs: int = 4) -> dict[str, float]:
     return out
 
 
+def beyond_step(res: dict[str, Any]) -> dict[str, float]:
+    """What the loop spends per step beyond the bare step [us], in measured parts: the
+    pybullet I/O floor, the Pinocchio calls of a computed-torque tick (both timed on a gripped
+    ball) and the rest (Python between the calls and the compiled kernels: what speed work can
+    still remove); ``allowed`` is what the overhead-ratio target of 2.0 leaves (one bare step)."""
+    io, model = res["io_floor_us"], res["model_floor_us"]
+    beyond = res["loop_step_us"] - res["bare_step_us"]
+    return {"pybullet_io": io, "pinocchio": model, "rest": beyond - io - model, "allowed": res["bare_step_us"]}
+
+
 def _peak_rss_mb() -> dict[str, float]:
     self_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     child_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
@@ -211,6 +224,7 @@ def run(*, repeats: int = 3, quick: bool = False, progress=None) -> dict[str, An
     res.update(measure_io_floor(reps, steps=500 if quick else 2000))
     bare = res["bare_step_us"]
     res["overhead_floor_ratio"] = (bare + res["io_floor_us"] + res["model_floor_us"]) / bare
+    res["beyond_step_us"] = beyond_step(res)
     note("real-time factors")
     products = ("nominal_ball",) if quick else ("nominal_ball", "pendulum", "net_with_oranges")
     rates = (2000,) if quick else (1000, 2000)
@@ -246,6 +260,9 @@ def _summary(res: dict[str, Any]) -> str:
         f"Pinocchio calls  {res['model_floor_us']:8.1f} us   per computed-torque tick; with the I/O, "
         f"floor ratio {res['stack_floor_ratio']:.2f} (against the bare step above: {res['overhead_floor_ratio']:.2f})",
     ]
+    b = res["beyond_step_us"]
+    lines.append(f"beyond the step {b['pybullet_io'] + b['pinocchio'] + b['rest']:8.1f} us   pybullet I/O {b['pybullet_io']:.1f}, "
+                 f"Pinocchio {b['pinocchio']:.1f}, Python and kernels {b['rest']:.1f} (ratio 2.0 allows {b['allowed']:.1f})")
     for key, val in res["real_time_factor"].items():
         txt = f"{val:.2f}x real time" if isinstance(val, float) else f"not run: {val['error']}"
         lines.append(f"RTF {key:22s} {txt}")

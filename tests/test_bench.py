@@ -32,6 +32,14 @@ def test_bench_quick_reports_all_figures(capsys) -> None:
     assert res["stack_floor_ratio"] > res["floor_ratio"]
     assert res["overhead_floor_ratio"] == pytest.approx(
         (res["bare_step_us"] + res["io_floor_us"] + res["model_floor_us"]) / res["bare_step_us"])
+    b = res["beyond_step_us"]  # the parts add up to the loop's cost beyond the step
+    assert b["pybullet_io"] + b["pinocchio"] + b["rest"] == pytest.approx(res["loop_step_us"] - res["bare_step_us"])
+    assert b["allowed"] == res["bare_step_us"]
+
+
+def test_beyond_step_splits_the_overhead() -> None:
+    figures = {"loop_step_us": 170.0, "bare_step_us": 40.0, "io_floor_us": 16.0, "model_floor_us": 15.0}
+    assert bench.beyond_step(figures) == {"pybullet_io": 16.0, "pinocchio": 15.0, "rest": 99.0, "allowed": 40.0}
 
 
 def test_io_floor_grips_the_ball_and_measures_positive_costs() -> None:
