@@ -44,6 +44,7 @@ from sdh_control.validation import (
     require_positive,
     require_real,
     require_type,
+    unchecked_constructor,
 )
 
 __all__ = [
@@ -234,6 +235,9 @@ class ComputedTorque:
         self._kp = gains.kp_vec
         self._kd = gains.kd_vec
         self._effort = model.limits.effort_nm.copy()
+        self._gravity_z = model.gravity_world[2]
+        self._qdd, self._qdd_f, self._fn_int = np.zeros(model.nv), np.empty(4), np.empty(1)  # the tick's scratch
+        self._carriage, self._fingers = _as_slice(model.carriage_idx), _as_slice(model.finger_idx)
 
     def compute(
         self,
@@ -293,22 +297,32 @@ class ComputedTorque:
             kin = grasp_kinematics(model, contacts, np.array([x[0], 0.0, x[1]]))
         else:
             kin = kinematics
-        kp, kd = self._kp, self._kd
+        return self._compute(q, v, x, x_dot, x_d, x_dot_d, x_ddot_d, fn_ref_n, a_c, kin, object_mass_kg)
+
+    def _compute(self, q: np.ndarray, v: np.ndarray, x: np.ndarray, x_dot: np.ndarray, x_d: np.ndarray,
+                 x_dot_d: np.ndarray, x_ddot_d: np.ndarray, fn_ref_n: float, a_c: np.ndarray, kin: GraspKinematics,
+                 object_mass_kg: float | None) -> CTResult:
+        """:meth:`compute` for arguments already checked (float arrays of the right shapes, a
+        non-negative float reference, a positive mass or None, the grasp kinematics): the
+        grasp controller's tick, whose arguments the controller checked or built itself. The
+        results are still checked."""
+        model = self.model
         e = np.empty
-        err, acc_cmd, qdd_f = e(3), e(3), e(4)
+        err, acc_cmd = e(3), e(3)  # kept by the result, as are the torque terms below
+        qdd_f, fn_int = self._qdd_f, self._fn_int  # read here, not kept
         pose_control_accelerations(
-            x, x_dot, x_d, x_dot_d, x_ddot_d, kp, kd, kin.points, kin.rotations, kin.object_position,
+            x, x_dot, x_d, x_dot_d, x_ddot_d, self._kp, self._kd, kin.points, kin.rotations, kin.object_position,
             kin.drifts, float(x_dot[2]), kin.J, kin.J_carriage, a_c,
             err, acc_cmd, qdd_f,
         )
         if not math.isfinite(sum(err.tolist()) + sum(acc_cmd.tolist()) + sum(qdd_f.tolist())):
             _refuse(q, v, x, x_dot, x_d, x_dot_d, x_ddot_d, a_c, (err, acc_cmd, qdd_f))
-        qdd = np.zeros(model.nv)
-        qdd[model.carriage_idx] = a_c
-        qdd[model.finger_idx] = qdd_f
-        tau_g = model._rnea(q, v, qdd)[model.finger_idx]  # tau checked below
-        w_o = _object_dynamics(self.obj, acc_cmd, model.gravity_world[2], object_mass_kg)
-        tau_sat, tau, tau_grip, wrench, f_object, fn_int = e(4), e(4), e(4), e(3), e(4), e(1)
+        qdd = self._qdd  # the joint accelerations for RNEA, filled in full every tick
+        qdd[self._carriage] = a_c
+        qdd[self._fingers] = qdd_f
+        tau_g = model._rnea(q, v, qdd)[self._fingers]  # tau checked below
+        w_o = _object_dynamics(self.obj, acc_cmd, self._gravity_z, object_mass_kg)
+        tau_sat, tau, tau_grip, wrench, f_object = e(4), e(4), e(4), e(3), e(4)
         computed_torque_terms(
             kin.J, kin.G, kin.G_pinv, kin.points, kin.rotations, tau_g, w_o, float(fn_ref_n),
             self._effort, self.compensate_finger_squeeze, self.reference_is_total_normal,
@@ -316,21 +330,21 @@ class ComputedTorque:
         )
         if not math.isfinite(sum(tau.tolist())):  # an actuator never gets NaN
             _refuse(q, v, x, x_dot, x_d, x_dot_d, x_ddot_d, a_c, (tau,))
-        return CTResult(
-            tau_nm=tau_sat,
-            tau_unsaturated_nm=tau,
-            tau_grip_nm=tau_grip,
-            wrench=wrench,
-            contact_forces=f_object,
-            acceleration_cmd=acc_cmd,
-            error=err,
-            saturated=tau_sat.tolist() != tau.tolist(),
-            kinematics=kin,
-            grip_internal_n=float(fn_int[0]),
-        )
+        return _CT_RESULT(tau_sat, tau, tau_grip, wrench, f_object, acc_cmd, err, tau_sat.tolist() != tau.tolist(), kin,
+                          float(fn_int[0]))
 
 
 _ND, _F64 = np.ndarray, np.dtype(np.float64)
+_CT_RESULT = unchecked_constructor(CTResult)  # the tick's result: its arrays are the kernels' own
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """A run of consecutive indices as a slice (a basic index: cheaper than an index array,
+    the same elements), any other index array as it is."""
+    lo = int(index[0])
+    if index.tolist() == list(range(lo, lo + len(index))):
+        return slice(lo, lo + len(index))
+    return index
 _ARGS = ("q", "v", "x", "x_dot", "x_d", "x_dot_d", "x_ddot_d", "carriage_acc")
 
 
@@ -353,7 +367,11 @@ def max_grip_force(result: CTResult, fn_ref_n: float, effort_nm: np.ndarray) -> 
     if not isinstance(result, CTResult):
         raise ValueError(f"result must be a CTResult, got {type(result).__name__}")
     effort = require_finite_vector(effort_nm, "effort_nm", result.tau_grip_nm.shape[0])
-    fn_ref_n = require_nonnegative(fn_ref_n, "fn_ref_n")
+    return _max_grip_force(result, require_nonnegative(fn_ref_n, "fn_ref_n"), effort)
+
+
+def _max_grip_force(result: CTResult, fn_ref_n: float, effort: np.ndarray) -> float:
+    """:func:`max_grip_force` for checked arguments (the grasp controller's tick)."""
     fn_int = result.grip_internal_n if math.isfinite(result.grip_internal_n) else fn_ref_n
     share = fn_ref_n - fn_int
     return max_grip(result.tau_grip_nm, result.tau_unsaturated_nm, fn_int, effort) + share

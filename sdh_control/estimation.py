@@ -31,6 +31,7 @@ from sdh_control.validation import (
     require_nonnegative,
     require_positive,
     require_type,
+    unchecked_constructor,
 )
 
 __all__ = ["ObjectEstimate", "ObjectEstimator", "MassAdaptation", "finger_contacts", "sphere_centre"]
@@ -51,6 +52,10 @@ def sphere_centre(points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, 
     return centre, radius
 
 
+_PAD_POINT = unchecked_constructor(PadPoint)  # a pad name below and a reading's finite COP
+_DISTAL, _PROXIMAL = {1: "f1_distal_pad", 2: "f2_distal_pad"}, {1: "f1_proximal_pad", 2: "f2_proximal_pad"}
+
+
 def finger_contacts(meas: Measurement) -> tuple[PadPoint | None, PadPoint | None]:
     """Each finger's contact as the COP of its more loaded pad in contact (None if neither)."""
     out: list[PadPoint | None] = []
@@ -58,9 +63,9 @@ def finger_contacts(meas: Measurement) -> tuple[PadPoint | None, PadPoint | None
         prox, dist = meas.pads[2 * (finger - 1)], meas.pads[2 * (finger - 1) + 1]
         best = None
         if dist.in_contact and (not prox.in_contact or dist.force_n >= prox.force_n):
-            best = PadPoint(f"f{finger}_distal_pad", dist.cop_m[0], dist.cop_m[1])
+            best = _PAD_POINT(_DISTAL[finger], dist.cop_m[0], dist.cop_m[1])
         elif prox.in_contact:
-            best = PadPoint(f"f{finger}_proximal_pad", prox.cop_m[0], prox.cop_m[1])
+            best = _PAD_POINT(_PROXIMAL[finger], prox.cop_m[0], prox.cop_m[1])
         out.append(best)
     return out[0], out[1]
 
@@ -88,6 +93,8 @@ class ObjectEstimate:
 
 
 _NAN3 = np.full(3, np.nan)
+# the estimate's records, from the kernel's arrays of the shapes GraspKinematics checks
+_ESTIMATE, _KINEMATICS = unchecked_constructor(ObjectEstimate), unchecked_constructor(GraspKinematics)
 
 
 class ObjectEstimator:
@@ -107,20 +114,20 @@ class ObjectEstimator:
             require_type(meas, Measurement, "meas")
         contacts = finger_contacts(meas)
         if contacts[0] is None or contacts[1] is None:
-            return ObjectEstimate(False, _NAN3.copy(), _NAN3.copy(), math.nan, contacts, None)
+            return _ESTIMATE(False, _NAN3.copy(), _NAN3.copy(), math.nan, contacts, None)
         model = self.model
         model._update(meas.q, meas.v)  # a Measurement's q, v are checked finite float arrays
-        pair = (contacts[0], contacts[1])
+        pair = c1, c2 = (contacts[0], contacts[1])
         e = np.empty
         points, rotations, J, Jc, drifts, centre, G, Gp, pose, twist = (
             e((2, 3)), e((2, 3, 3)), e((4, 4)), e((4, 2)), e((2, 3)), e(3), e((3, 4)), e((4, 3)), e(3), e(3))
         radius, gqm = estimate_terms(
-            *model.contact_frame_data(pair), model.parent_frame_motions((pair[0].pad, pair[1].pad)),
+            *model._grasp_frame_data(c1.pad, c1.u_m, c1.v_m, c2.pad, c2.u_m, c2.v_m),
             model.finger_column_table, model.carriage_idx, meas.v,
             points, rotations, J, Jc, drifts, centre, G, Gp, pose, twist,
         )
-        kin = GraspKinematics(pair, centre, points, rotations, G, J, Jc, drifts)._seed(Gp, gqm)
-        return ObjectEstimate(True, pose, twist, radius, contacts, kin)
+        kin = _KINEMATICS(pair, centre, points, rotations, G, J, Jc, drifts)._seed(Gp, gqm)
+        return _ESTIMATE(True, pose, twist, radius, contacts, kin)
 
 
 class MassAdaptation:
@@ -161,6 +168,11 @@ class MassAdaptation:
         require_finite(error_z_m, "error_z_m")
         require_positive(dt_s, "dt_s")
         require_nonnegative(self.rate, "rate")  # an attribute the controller sets per mode
+        return self._advance(error_z_m, dt_s)
+
+    def _advance(self, error_z_m: float, dt_s: float) -> float:
+        """:meth:`update` for checked arguments: the grasp controller's tick (a checked pose
+        error, its config's time step and rates)."""
         m = self.mass_kg - self.rate * error_z_m * dt_s
         self.mass_kg = min(max(m, self.bounds[0]), self.bounds[1])
         return self.mass_kg

@@ -36,7 +36,7 @@ from enum import Enum
 import numpy as np
 
 from sdh_control.closing import gentle_close_speed
-from sdh_control.computed_torque import ComputedTorque, CTResult, max_grip_force
+from sdh_control.computed_torque import ComputedTorque, CTResult, _max_grip_force
 from sdh_control.config import ControllerConfig
 from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator
 from sdh_control.extremum_seeking import ExtremumSeeking
@@ -51,6 +51,7 @@ from sdh_control.validation import (
     require_positive,
     require_setpoint,
     require_type,
+    unchecked_constructor,
 )
 
 __all__ = ["ControlOutput", "ControllerMode", "GraspController", "GRASP_MODES"]
@@ -100,6 +101,9 @@ class ControlOutput:
     slipping: bool
 
 
+_OUTPUT = unchecked_constructor(ControlOutput)  # every tick's output, from the controller's own values
+
+
 class GraspController:
     """Closing, computed torque, extremum seeking and the mass estimate, from measurements.
 
@@ -138,10 +142,12 @@ class GraspController:
         self.reanchors = 0
         self.fn_ref_n = math.nan
         self._open_from: np.ndarray | None = None  # finger angles where the opening began
+        # the computed torque's desired pose, rate and acceleration and the palm acceleration
+        self._desired = (np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(2))
 
     # ------------------------------------------------------------------ slip
     def _slips(self, meas: Measurement) -> tuple[tuple[float, float], tuple[float, float]]:
-        return self.slip.update(meas.time_s, meas.pads, meas.pad_time_s)
+        return self.slip._update(meas.time_s, meas.pads, meas.pad_time_s)  # a Measurement is checked
 
     # ------------------------------------------------------------------ close
     def close(self, meas: Measurement) -> tuple[ControlOutput, bool]:
@@ -181,7 +187,7 @@ class GraspController:
         q, v = meas.q, meas.v
         tau = self.model.gravity(q)[self._fi] + c.close_kp * (self._q_ref - q[self._fi]) - c.close_kd * v[self._fi]
         raw, filt = self._slips(meas)
-        return ControlOutput(np.clip(tau, -self._effort, self._effort), math.nan, raw, filt, self.mass.mass_kg,
+        return _OUTPUT(np.clip(tau, -self._effort, self._effort), math.nan, raw, filt, self.mass.mass_kg,
                              None, None, math.nan, False)
 
     def _close_speed(self, j: int) -> float:
@@ -268,7 +274,7 @@ class GraspController:
         est = self.estimator.estimate(meas)
         if not est.valid:
             tau = self.model.gravity(q)[self._fi]
-            return ControlOutput(tau, self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
+            return _OUTPUT(tau, self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
         if mode is _LOAD and self._mode is not _LOAD:
             # the item is about to leave the floor: hold it where it sits now
             self._capture(est, q)
@@ -316,13 +322,13 @@ class GraspController:
                     self.esc.relax(floor, c.leak_per_s, dt)
             if mode is _LOAD and c.load_mass_always:
                 self.mass.rate = c.mass_rate_load
-                self.mass.update(res.error[1], dt)
+                self.mass._advance(res.error[1], dt)
             elif not self.slipping:
                 # the pose error tells the weight only while the item sits still on the pads
                 self.mass.rate = c.mass_rate_load if mode is _LOAD else c.mass_rate
-                self.mass.update(res.error[1], dt)
+                self.mass._advance(res.error[1], dt)
         self.fn_ref_n = fn_ref
-        return ControlOutput(
+        return _OUTPUT(
             res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res,
             est.kinematics.gqm(), self.slipping,
         )
@@ -330,7 +336,7 @@ class GraspController:
     def _hardware_limit(self, res: CTResult, fn_ref: float) -> float:
         """The largest reference the finger torques allow at this tick's grasp [N], kept for
         the next tick's feed-forward (eq. RF2)."""
-        self._fn_hw = max_grip_force(res, fn_ref, self._effort)
+        self._fn_hw = _max_grip_force(res, fn_ref, self._effort)  # fn_ref checked, effort the model's
         return self._fn_hw
 
     def _feedforward(self, acc_z: float) -> float:
@@ -349,13 +355,17 @@ class GraspController:
         acceleration fed to RNEA, the mass estimate as the object's mass."""
         pos_d, vel_d, acc_d = palm_setpoint
         off = self.x_offset
-        x_d = np.array([pos_d[0] + off[0], pos_d[1] + off[1], off[2]])
-        xdot_d = np.array([vel_d[0], vel_d[1], 0.0])
-        xddot_d = np.array([acc_d[0], acc_d[1], 0.0])
-        return self.ct.compute(
-            meas.q, meas.v, est.contacts, pose, est.twist, x_d, xdot_d, xddot_d, fn_ref,
-            carriage_acc=np.array(acc_d), kinematics=est.kinematics, object_mass_kg=self.mass.mass_kg,
-        )
+        x_d, xdot_d, xddot_d, a_c = self._desired  # filled in full: the law reads them, keeps none
+        x_d[0], x_d[1], x_d[2] = pos_d[0] + off[0], pos_d[1] + off[1], off[2]
+        xdot_d[0], xdot_d[1] = vel_d
+        xddot_d[0], xddot_d[1] = a_c[0], a_c[1] = acc_d
+        # the law's own checks once, here: the measurement, set-point and estimate are checked
+        # float arrays, the mass estimate stays within its positive bounds; the reference is
+        # computed here, so it is checked here
+        if not (type(fn_ref) is float and fn_ref >= 0.0 and fn_ref != math.inf):
+            fn_ref = require_nonnegative(fn_ref, "fn_ref_n")
+        return self.ct._compute(meas.q, meas.v, pose, est.twist, x_d, xdot_d, xddot_d, fn_ref, a_c, est.kinematics,
+                                self.mass.mass_kg)
 
     # ------------------------------------------------------------------ place
     def place(
@@ -380,10 +390,10 @@ class GraspController:
         fn_ref = float(fn_ref_n)
         if not est.valid:
             tau = self.model.gravity(q)[self._fi]
-            return ControlOutput(tau, fn_ref, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
+            return _OUTPUT(tau, fn_ref, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
         res = self._computed_torque(meas, est, est.pose, palm_setpoint, fn_ref)
         self.fn_ref_n = fn_ref
-        return ControlOutput(res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res, est.kinematics.gqm(), self.slipping)
+        return _OUTPUT(res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res, est.kinematics.gqm(), self.slipping)
 
     def open(self, meas: Measurement, speed_rad_s: float, opening_rad: float) -> ControlOutput:
         """Open both fingers in joint space: from the angles of the first call, the proximal
