@@ -371,7 +371,9 @@ def max_grip_force(result: CTResult, fn_ref_n: float, effort_nm: np.ndarray) -> 
 
 
 def _max_grip_force(result: CTResult, fn_ref_n: float, effort: np.ndarray) -> float:
-    """:func:`max_grip_force` for checked arguments (the grasp controller's tick)."""
+    """:func:`max_grip_force` for checked arguments (the grasp controller's tick). Never negative:
+    a load whose normal share pulls the pads apart (``f_int`` above ``fn_ref_n``) while the torques
+    are at their limits allows no reference at all, not a negative one."""
     fn_int = result.grip_internal_n if math.isfinite(result.grip_internal_n) else fn_ref_n
     share = fn_ref_n - fn_int
-    return max_grip(result.tau_grip_nm, result.tau_unsaturated_nm, fn_int, effort) + share
+    return max(max_grip(result.tau_grip_nm, result.tau_unsaturated_nm, fn_int, effort) + share, 0.0)

@@ -293,4 +293,25 @@ def test_total_normal_reference_is_the_contacts_normal_sum(hand, seed, fn) -> No
     assert thesis.compute(q, v, contacts, x, x_dot, x, z3, acc, fn).grip_internal_n == fn
     if r_t.grip_internal_n > 1e-6:
         limit_th = max_grip_force(r_th, r_t.grip_internal_n, hand.limits.effort_nm)
-        assert max_grip_force(r_t, fn, hand.limits.effort_nm) == pytest.approx(limit_th + (fn - r_t.grip_internal_n), rel=1e-9)
+        expected = max(limit_th + (fn - r_t.grip_internal_n), 0.0)  # never negative
+        assert max_grip_force(r_t, fn, hand.limits.effort_nm) == pytest.approx(expected, rel=1e-9, abs=1e-12)
+
+
+def test_the_hardware_limit_is_never_negative(hand) -> None:
+    """With the total-normal reference a load whose normal share is negative makes the squeeze
+    exceed the reference; with the torques at their limits the largest allowed reference is 0,
+    not the negative share (measured under SDH-2 sensing: -0.53 N made the seeking raise)."""
+    import dataclasses
+
+    from sdh_control.computed_torque import max_grip_force
+
+    q, v, contacts, x, x_dot, acc = random_grasp(hand, 3)
+    total = ComputedTorque(hand, ObjectModel(), CTGains(100.0, 500.0), reference_is_total_normal=True)
+    r = total.compute(q, v, contacts, x, x_dot, x, np.zeros(3), acc, 2.0)
+    effort = hand.limits.effort_nm
+    # the squeeze 1 N above the reference, and every joint already at its limit in the squeeze's sense
+    at_limit = dataclasses.replace(r, grip_internal_n=3.0, tau_grip_nm=np.array([0.1, -0.1, 0.1, -0.1]),
+                                   tau_unsaturated_nm=np.array([0.1, -0.1, 0.1, -0.1]) + np.sign([0.1, -0.1, 0.1, -0.1]) * effort)
+    assert max_grip_force(at_limit, 2.0, effort) == 0.0
+    roomy = dataclasses.replace(at_limit, tau_unsaturated_nm=np.array([0.1, -0.1, 0.1, -0.1]))
+    assert max_grip_force(roomy, 2.0, effort) == pytest.approx(3.0 * min(effort) / 0.1 - 1.0, rel=1e-12)
