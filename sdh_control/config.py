@@ -83,6 +83,10 @@ class ControllerConfig:
         raises the reference only by what it exceeds this [m/s] (0: the thesis' law). The COP
         creeps by a few mm/s as the load shifts on the soft contact, and a hanging load's swing
         moves it back and forth; neither is the item sliding away.
+    squeeze_start_min_n: the squeeze's ramp starts from the force the pads feel when the grasp
+        is captured, but not below this [N] (0: from the felt force). Pads that report a light
+        touch late (a frame's age, the taxels' response) see it decayed, and a ramp from that
+        reference lets the contact go (docs/results.md, SENSOR).
     memory_descent: with a product memory (:func:`sdh_control.memory.start_config`, eq. M1),
         the next pick's initial reference is this fraction of the reference the last pick's
         transport ended with [-] (below 1: each repeat probes lower; 1: the thesis' "final
@@ -119,6 +123,7 @@ class ControllerConfig:
     close_kd: float = 0.06
     load_mass_always: bool = True
     memory_descent: float = 0.8
+    squeeze_start_min_n: float = 0.0
     slip_deadband_m_s: float = 0.0
 
     def __post_init__(self) -> None:
@@ -129,6 +134,7 @@ class ControllerConfig:
             elif f.type in ("float", "float | None") and value is not None and name not in ("kp", "kd"):
                 require_real(value, name)  # kp, kd may be per axis: CTGains checks them
         require_nonnegative(self.slip_deadband_m_s, "slip_deadband_m_s")
+        require_nonnegative(self.squeeze_start_min_n, "squeeze_start_min_n")
         self.ct_gains, self.esc_params  # validate kp, kd, gamma, fn_init_n
         require_positive(self.rate_hz, "rate_hz")
         require_positive(self.slip_cutoff_hz, "slip_cutoff_hz")

@@ -217,7 +217,7 @@ class GraspController:
         if not est.valid:
             return False
         self._capture(est, meas.q)
-        self._fn_start = meas.grip_force_n
+        self._fn_start = max(meas.grip_force_n, self.config.squeeze_start_min_n)  # the ramp's start
         self._mode = None
         self._fn_lift = None  # a new grasp: its own lift-off, slip history and hardware limit
         self._secure_s = 0.0

@@ -438,3 +438,18 @@ def test_slip_dead_band_is_eq_rf4() -> None:
     assert ControllerConfig(slip_deadband_m_s=0.004).esc_params.deadband_m_s == 0.004
     with pytest.raises(ValueError, match="slip_deadband_m_s"):
         ControllerConfig(slip_deadband_m_s=-0.001)
+
+
+@pytest.mark.parametrize("floor", [0.0, 0.5])
+def test_the_squeeze_ramps_from_the_felt_force_or_the_floor(hand, floor):
+    """The squeeze's reference at ramp 0 is the felt force, but not below ``squeeze_start_min_n``
+    (a light touch reported late); at ramp 1 it is fn_init; halfway, the mean (to 1e-12)."""
+    ctl = GraspController(hand, ControllerConfig(squeeze_start_min_n=floor))
+    light = meas(forces=(0.1, 0.1))
+    assert ctl.start_grasp(light)
+    start = max(light.grip_force_n, floor)
+    refs = [ctl.grasp(light, PALM, SQUEEZE, ramp=r).fn_ref_n for r in (0.0, 0.5, 1.0)]
+    assert refs[0] == pytest.approx(start, abs=1e-12)
+    assert refs[1] == pytest.approx(0.5 * (start + 2.45), abs=1e-12)
+    assert refs[2] == pytest.approx(2.45, abs=1e-12)
+    assert (refs[0] == 0.5) is (floor == 0.5)
