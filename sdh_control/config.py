@@ -83,6 +83,8 @@ class ControllerConfig:
         raises the reference only by what it exceeds this [m/s] (0: the thesis' law). The COP
         creeps by a few mm/s as the load shifts on the soft contact, and a hanging load's swing
         moves it back and forth; neither is the item sliding away.
+    slip_deadband_in_probe: the dead band applies also while the load phase's lift-off probes
+        (with ``gamma_load``); False: only at the move gain ``gamma`` (the transport, the hold).
     squeeze_start_min_n: the squeeze's ramp starts from the force the pads feel when the grasp
         is captured, but not below this [N] (0: from the felt force). Pads that report a light
         touch late (a frame's age, the taxels' response) see it decayed, and a ramp from that
@@ -125,6 +127,7 @@ class ControllerConfig:
     memory_descent: float = 0.8
     squeeze_start_min_n: float = 0.0
     slip_deadband_m_s: float = 0.0
+    slip_deadband_in_probe: bool = True
 
     def __post_init__(self) -> None:
         for name, f in self.__dataclass_fields__.items():  # types first: "100" is no gain, "no" no flag
@@ -179,7 +182,7 @@ class ControllerConfig:
     @cached_property
     def esc_params(self) -> ESCParams:
         """The extremum-seeking parameters (move-mode gain and initial reference)."""
-        return ESCParams(self.gamma, self.fn_init_n, self.slip_deadband_m_s)
+        return ESCParams(self.gamma, self.fn_init_n, self.slip_deadband_m_s, self.slip_deadband_in_probe)
 
     @cached_property
     def slip_filter_params(self) -> SlipFilterParams:

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 
 from sdh_control.pick_path import PickAndPlacePath, Shake
-from sdh_control.validation import require_finite, require_int, require_nonnegative, require_positive, require_type
+from sdh_control.validation import require_bool, require_finite, require_int, require_nonnegative, require_positive, require_type
 
 __all__ = ["ESCParams", "ExtremumSeeking", "plan_excitation"]
 
@@ -32,16 +32,20 @@ class ESCParams:
     fn_init_n: initial reference [N] (2.45: m_nom g / mu_nom of the nominal ball).
     deadband_m_s: the slip dead band ``eta_0`` of eq. RF4 [m/s]: a finger's filtered slip
         raises the reference only by what it exceeds this (0: the thesis' law).
+    deadband_in_probe: the band applies also to a step with a probing gain (``gamma`` given to
+        :meth:`ExtremumSeeking.update`, the load phase's lift-off); False: only at the own gain.
     """
 
     gamma_n_per_m: float = 70.0
     fn_init_n: float = 2.45
     deadband_m_s: float = 0.0
+    deadband_in_probe: bool = True
 
     def __post_init__(self) -> None:
         require_nonnegative(self.gamma_n_per_m, "gamma_n_per_m")
         require_positive(self.fn_init_n, "fn_init_n")
         require_nonnegative(self.deadband_m_s, "deadband_m_s")
+        require_bool(self.deadband_in_probe, "deadband_in_probe")
 
 
 class ExtremumSeeking:
@@ -62,7 +66,8 @@ class ExtremumSeeking:
     ) -> float:
         """Eq. 4-46 / 6-10, ``f_n,ref_dot = gamma (|eta_1,f| + |eta_2,f|)``, with the dead band of
         eq. RF4, ``f_n,ref_dot = gamma (max(|eta_1,f| - eta_0, 0) + max(|eta_2,f| - eta_0, 0))``
-        (``deadband_m_s`` = eta_0; 0: the thesis' law exactly), integrated over
+        (``deadband_m_s`` = eta_0; 0: the thesis' law exactly; with ``deadband_in_probe`` False,
+        not for a step with a probing ``gamma``), integrated over
         ``dt_s`` [s] with the filtered slips [m/s]; returns ``f_n,ref`` [N],
         whose increase stops at ``fn_limit_n`` (the hardware's largest achievable gripping
         force); the reference never decreases.
@@ -77,7 +82,7 @@ class ExtremumSeeking:
         if not math.isfinite((abs(eta1_f) + abs(eta2_f)) * dt_s * (self.params.gamma_n_per_m if gamma is None else gamma)):
             raise ValueError(f"eta1_f, eta2_f, dt_s ({eta1_f!r}, {eta2_f!r}, {dt_s!r}) overflow the reference's step")
         g = self.params.gamma_n_per_m if gamma is None else gamma
-        band = self.params.deadband_m_s
+        band = self.params.deadband_m_s if (gamma is None or self.params.deadband_in_probe) else 0.0
         if band > 0.0:
             rate = g * (max(abs(eta1_f) - band, 0.0) + max(abs(eta2_f) - band, 0.0))
         else:

@@ -453,3 +453,17 @@ def test_the_squeeze_ramps_from_the_felt_force_or_the_floor(hand, floor):
     assert refs[1] == pytest.approx(0.5 * (start + 2.45), abs=1e-12)
     assert refs[2] == pytest.approx(2.45, abs=1e-12)
     assert (refs[0] == 0.5) is (floor == 0.5)
+
+
+def test_the_dead_band_can_spare_the_probe() -> None:
+    """With ``deadband_in_probe`` False a step at a probing gain integrates the whole slip
+    (eq. 4-46), a step at the own gain the excess over the band (eq. RF4), to 1e-12."""
+    from sdh_control.extremum_seeking import ESCParams, ExtremumSeeking
+
+    esc = ExtremumSeeking(ESCParams(100.0, 2.0, deadband_m_s=0.005, deadband_in_probe=False))
+    assert esc.update(0.008, 0.0, 0.01, gamma=300.0) == pytest.approx(2.0 + 300.0 * 0.008 * 0.01, rel=1e-12)
+    before = esc.fn_ref_n
+    assert esc.update(0.008, 0.0, 0.01) == pytest.approx(before + 100.0 * 0.003 * 0.01, rel=1e-12)
+    both = ExtremumSeeking(ESCParams(100.0, 2.0, deadband_m_s=0.005))
+    assert both.update(0.008, 0.0, 0.01, gamma=300.0) == pytest.approx(2.0 + 300.0 * 0.003 * 0.01, rel=1e-12)
+    assert ControllerConfig(slip_deadband_in_probe=False).esc_params.deadband_in_probe is False
