@@ -23,6 +23,7 @@ import numpy as np
 from sdh_control.grasp_kinematics import GraspKinematics
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel, PadPoint
+from sdh_control.control_kernels import squeeze_line
 from sdh_control.planar_kernels import estimate_terms
 from sdh_control.planar_kernels import sphere_centre as _sphere_centre_kernel
 from sdh_control.validation import (
@@ -76,7 +77,9 @@ class ObjectEstimate:
 
     Attributes
     ----------
-    valid: both fingers feel contact (otherwise pose and twist are NaN).
+    valid: both fingers feel contact, and their contacts face each other so that a squeeze is
+        possible (:func:`~sdh_control.control_kernels.squeeze_line`); otherwise pose and twist
+        are NaN.
     pose: (x [m], z [m], phi [rad]) in the world.
     radius_m: estimated radius of the gripped part [m] (NaN when not estimable).
     twist: (vx, vz [m/s], omega [rad/s]).
@@ -108,6 +111,7 @@ class ObjectEstimator:
     def __init__(self, model: HandModel) -> None:
         require_type(model, HandModel, "model")
         self.model = model
+        self._line = np.empty(4)  # the squeeze line's scratch (control_kernels.squeeze_line)
 
     def estimate(self, meas: Measurement) -> ObjectEstimate:
         if type(meas) is not Measurement:
@@ -126,6 +130,9 @@ class ObjectEstimator:
             model.finger_column_table, model.carriage_idx, meas.v,
             points, rotations, J, Jc, drifts, centre, G, Gp, pose, twist,
         )
+        if squeeze_line(points, rotations, self._line) <= 1e-9:
+            # contacts that face away from each other (noisy pads) admit no squeeze: no grasp
+            return _ESTIMATE(False, _NAN3.copy(), _NAN3.copy(), math.nan, contacts, None)
         kin = _KINEMATICS(pair, centre, points, rotations, G, J, Jc, drifts)._seed(Gp, gqm)
         return _ESTIMATE(True, pose, twist, radius, contacts, kin)
 

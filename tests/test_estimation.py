@@ -54,3 +54,37 @@ def test_estimated_twist_obeys_the_grasping_constraint(hand, seed) -> None:
         np.testing.assert_allclose(getattr(est.kinematics, name), getattr(ref, name), rtol=1e-14, atol=1e-16)
     assert np.abs(ref.drifts[:, [0, 2]]).max() > 1e-3  # a moving grasp: the drifts matter
     assert est.kinematics.gqm() == isotropy_3(est.kinematics.H)
+
+
+def test_contacts_facing_away_are_no_valid_grasp():
+    """The estimate is invalid (NaN pose, no kinematics) where the two contacts face away from
+    each other, the state in which the squeeze of eq. 4-22 is impossible and the computed
+    torque would refuse (measured under 30 counts of pad noise); the squeeze line's normal sum
+    is the test, exactly the one grip_internal uses."""
+    import numpy as np
+
+    from sdh_control.control_kernels import grip_internal, squeeze_line
+
+    R = np.stack([np.eye(3), np.diag([-1.0, 1.0, -1.0])])  # contact 1 normal +x, contact 2 normal -x
+    p = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    f = np.empty(4)
+    assert squeeze_line(p, R, f) == pytest.approx(2.0, abs=1e-15)  # facing: both normals along the line
+    assert grip_internal(p, R, 3.0)[[0, 2]].sum() == pytest.approx(3.0, abs=1e-12)
+    assert squeeze_line(p[::-1].copy(), R, f) == pytest.approx(-2.0, abs=1e-15)  # swapped: facing away
+    assert squeeze_line(np.array([p[0], p[0]]), R, f) == 0.0  # coincident: no line
+
+
+def test_the_estimator_calls_a_grasp_whose_contacts_face_away_invalid(monkeypatch):
+    """The estimator's validity is the squeeze line's sign: forced to face away, a measurement
+    that otherwise gives a valid estimate gives an invalid one (NaN pose, no kinematics)."""
+    import math
+
+    import sdh_control.estimation as estimation
+    from test_grasp_controller import meas
+
+    est = estimation.ObjectEstimator(HandModel())
+    good = est.estimate(meas())
+    assert good.valid and good.kinematics is not None
+    monkeypatch.setattr(estimation, "squeeze_line", lambda points, rotations, f: -1.0)
+    bad = est.estimate(meas())
+    assert not bad.valid and bad.kinematics is None and all(math.isnan(x) for x in bad.pose)
