@@ -17,9 +17,9 @@ import math
 import numba
 import numpy as np
 
-from sdh_control.planar_kernels import JIT_OPTIONS, mat_vec
+from sdh_control.planar_kernels import JIT_OPTIONS, mat_vec, squeeze_line
 
-__all__ = ["wrap_angle", "solve_block_diagonal", "finger_accelerations", "pose_control_accelerations", "squeeze_line", "grip_internal",
+__all__ = ["wrap_angle", "solve_block_diagonal", "finger_accelerations", "pose_control_accelerations", "grip_internal",
            "computed_torque_terms", "max_grip"]
 
 
@@ -104,26 +104,6 @@ def pose_control_accelerations(
 
 
 @numba.njit(**JIT_OPTIONS)
-def squeeze_line(points, rotations, f):
-    """The squeeze of eq. 4-22 before its scaling: writes into ``f`` the contact components
-    (n1, t1, n2, t2) of both fingers pushing along the unit line from contact 1 to contact 2,
-    and returns their normal sum; 0 when the contacts coincide (no line). A sum at or below
-    zero means the contacts face away from each other: no squeeze is possible."""
-    dx = points[1, 0] - points[0, 0]
-    dz = points[1, 2] - points[0, 2]
-    norm = math.hypot(dx, dz)
-    if norm < 1e-9:
-        return 0.0
-    dx /= norm
-    dz /= norm
-    f[0] = rotations[0, 0, 0] * dx + rotations[0, 2, 0] * dz
-    f[1] = rotations[0, 0, 1] * dx + rotations[0, 2, 1] * dz
-    f[2] = -(rotations[1, 0, 0] * dx + rotations[1, 2, 0] * dz)
-    f[3] = -(rotations[1, 0, 1] * dx + rotations[1, 2, 1] * dz)
-    return f[0] + f[2]
-
-
-@numba.njit(**JIT_OPTIONS)
 def grip_internal(points, rotations, fn_n):
     """Internal (gripping) force ``f_int`` of eq. 4-22: planar contact forces (n1, t1, n2, t2)
     [N] of a pure squeeze of total normal force ``fn_n`` (``f_int,n1 + f_int,n2 = fn_n``).
@@ -135,12 +115,13 @@ def grip_internal(points, rotations, fn_n):
     ``fn/2`` along each inward normal; for pads that are not parallel it keeps the squeeze
     from pushing the item out of the grasp (``fn/2`` per normal would then add a net force).
     Raises ValueError when the contacts coincide or face away from each other (the object
-    estimate calls such a grasp invalid first, :func:`squeeze_line`)."""
-    if math.hypot(points[1, 0] - points[0, 0], points[1, 2] - points[0, 2]) < 1e-9:
-        raise ValueError("contact points coincide: no squeeze direction")
+    estimate calls such a grasp invalid first:
+    :func:`~sdh_control.planar_kernels.squeeze_line`, its ``squeeze_sum``)."""
     f = np.empty(4)
     normal_sum = squeeze_line(points, rotations, f)
     if normal_sum <= 1e-9:
+        if math.hypot(points[1, 0] - points[0, 0], points[1, 2] - points[0, 2]) < 1e-9:
+            raise ValueError("contact points coincide: no squeeze direction")
         raise ValueError("contacts face away from each other: no squeeze possible")
     f *= fn_n / normal_sum
     return f

@@ -23,7 +23,6 @@ import numpy as np
 from sdh_control.grasp_kinematics import GraspKinematics
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel, PadPoint
-from sdh_control.control_kernels import squeeze_line
 from sdh_control.planar_kernels import estimate_terms
 from sdh_control.planar_kernels import sphere_centre as _sphere_centre_kernel
 from sdh_control.validation import (
@@ -78,7 +77,7 @@ class ObjectEstimate:
     Attributes
     ----------
     valid: both fingers feel contact, and their contacts face each other so that a squeeze is
-        possible (:func:`~sdh_control.control_kernels.squeeze_line`); otherwise pose and twist
+        possible (:func:`~sdh_control.planar_kernels.squeeze_line`); otherwise pose and twist
         are NaN.
     pose: (x [m], z [m], phi [rad]) in the world.
     radius_m: estimated radius of the gripped part [m] (NaN when not estimable).
@@ -111,7 +110,6 @@ class ObjectEstimator:
     def __init__(self, model: HandModel) -> None:
         require_type(model, HandModel, "model")
         self.model = model
-        self._line = np.empty(4)  # the squeeze line's scratch (control_kernels.squeeze_line)
 
     def estimate(self, meas: Measurement) -> ObjectEstimate:
         if type(meas) is not Measurement:
@@ -125,12 +123,12 @@ class ObjectEstimator:
         e = np.empty
         points, rotations, J, Jc, drifts, centre, G, Gp, pose, twist = (
             e((2, 3)), e((2, 3, 3)), e((4, 4)), e((4, 2)), e((2, 3)), e(3), e((3, 4)), e((4, 3)), e(3), e(3))
-        radius, gqm = estimate_terms(
+        radius, gqm, squeeze_sum = estimate_terms(
             *model._grasp_frame_data(c1.pad, c1.u_m, c1.v_m, c2.pad, c2.u_m, c2.v_m),
             model.finger_column_table, model.carriage_idx, meas.v,
             points, rotations, J, Jc, drifts, centre, G, Gp, pose, twist,
         )
-        if squeeze_line(points, rotations, self._line) <= 1e-9:
+        if squeeze_sum <= 1e-9:
             # contacts that face away from each other (noisy pads) admit no squeeze: no grasp
             return _ESTIMATE(False, _NAN3.copy(), _NAN3.copy(), math.nan, contacts, None)
         kin = _KINEMATICS(pair, centre, points, rotations, G, J, Jc, drifts)._seed(Gp, gqm)

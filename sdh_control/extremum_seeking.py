@@ -83,10 +83,7 @@ class ExtremumSeeking:
             raise ValueError(f"eta1_f, eta2_f, dt_s ({eta1_f!r}, {eta2_f!r}, {dt_s!r}) overflow the reference's step")
         g = self.params.gamma_n_per_m if gamma is None else gamma
         band = self.params.deadband_m_s if (gamma is None or self.params.deadband_in_probe) else 0.0
-        if band > 0.0:
-            rate = g * (max(abs(eta1_f) - band, 0.0) + max(abs(eta2_f) - band, 0.0))
-        else:
-            rate = g * (abs(eta1_f) + abs(eta2_f))
+        rate = g * (max(abs(eta1_f) - band, 0.0) + max(abs(eta2_f) - band, 0.0))  # band 0: eq. 4-46 exactly
         # the hardware limit stops the increase; it never lowers the reference (a swinging load
         # can use up the torque budget for a moment, and letting go then would drop the item)
         self.fn_ref_n = max(self.fn_ref_n, min(self.fn_ref_n + rate * dt_s, fn_limit_n))

@@ -292,8 +292,9 @@ class GraspController:
             fn_ref = self._fn_start + r * (fn_target - self._fn_start)
         else:
             fn_ref = fn_target
-        # with the signed gate a slip event is a slide (positive slip); a roll is not one
-        slip_now = max(filt[0], filt[1], 0.0) if c.slip_gate_signed else max(abs(filt[0]), abs(filt[1]))
+        # with the signed gate only a slide (positive slip) counts, for slip events and seeking; a roll does not
+        e1, e2 = (max(filt[0], 0.0), max(filt[1], 0.0)) if c.slip_gate_signed else filt
+        slip_now = max(abs(e1), abs(e2))
         if mode is not _SQUEEZE:
             if slip_now > c.slip_on_m_s:
                 self.slipping = True
@@ -307,7 +308,6 @@ class GraspController:
         if mode is not _SQUEEZE:
             if c.constant_force_n is None:
                 gamma = c.gamma_load if (mode is _LOAD and probing) else None
-                e1, e2 = (max(filt[0], 0.0), max(filt[1], 0.0)) if c.slip_gate_signed else filt
                 slip_sum = abs(e1) + abs(e2)
                 rising = not c.slip_gate_rising or slip_sum >= self._slip_sum_prev
                 self._slip_sum_prev = slip_sum

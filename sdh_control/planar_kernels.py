@@ -9,8 +9,9 @@ cached on disk, and these functions are what runs: the hand Jacobian ``J_h`` and
 frames (:func:`contact_kinematics`, eq. 3-33), the drift ``Jdot v`` (:func:`point_drifts`), the
 grasp matrix (:func:`planar_grasp_matrix`, eq. 3-43, 3-46 to 3-50), its pseudo-inverse
 (:func:`grasp_pinv`), the hand-object Jacobian (:func:`hand_object_jacobian`, eq. 3-14), the
-object centre from the two contacts (:func:`sphere_centre`) and the whole estimate of one tick
-(:func:`estimate_terms`, with the object twist of eq. 3-60).
+object centre from the two contacts (:func:`sphere_centre`), the squeeze line between them
+(:func:`squeeze_line`, eq. 4-22's direction, which :mod:`sdh_control.control_kernels` scales)
+and the whole estimate of one tick (:func:`estimate_terms`, with the object twist of eq. 3-60).
 The GQM (Q2, eq. 4-4) is :func:`sdh_control.grasp.isotropy_3`, compiled in the same way and
 called from :func:`estimate_terms`. They take plain arrays (Pinocchio's placements and Jacobians, the contact frames) and return
 plain arrays; :mod:`sdh_control.grasp_kinematics`, :mod:`sdh_control.estimation` and
@@ -43,6 +44,7 @@ __all__ = [
     "hand_object_jacobian",
     "point_drifts",
     "sphere_centre",
+    "squeeze_line",
     "estimate_terms",
 ]
 
@@ -247,6 +249,26 @@ def sphere_centre(points, normals):
 
 
 @numba.njit(**JIT_OPTIONS)
+def squeeze_line(points, rotations, f):
+    """The squeeze of eq. 4-22 before its scaling: writes into ``f`` the contact components
+    (n1, t1, n2, t2) of both fingers pushing along the unit line from contact 1 to contact 2,
+    and returns their normal sum; 0 when the contacts coincide (no line). A sum at or below
+    zero means the contacts face away from each other: no squeeze is possible."""
+    dx = points[1, 0] - points[0, 0]
+    dz = points[1, 2] - points[0, 2]
+    norm = math.hypot(dx, dz)
+    if norm < 1e-9:
+        return 0.0
+    dx /= norm
+    dz /= norm
+    f[0] = rotations[0, 0, 0] * dx + rotations[0, 2, 0] * dz
+    f[1] = rotations[0, 0, 1] * dx + rotations[0, 2, 1] * dz
+    f[2] = -(rotations[1, 0, 0] * dx + rotations[1, 2, 0] * dz)
+    f[3] = -(rotations[1, 0, 1] * dx + rotations[1, 2, 1] * dz)
+    return f[0] + f[2]
+
+
+@numba.njit(**JIT_OPTIONS)
 def estimate_terms(
     pad_rot, pad_pos, local, parent_jac, parent_pos, motion, cols, carriage, v,
     points_out, rotations_out, J_out, Jc_out, drift_out, centre_out, G_out, Gp_out, pose_out, twist_out,
@@ -259,8 +281,10 @@ def estimate_terms(
     ``drift_out`` (2, 3)); the sphere centre [m] (3,); G (3 x 4) and its pseudo-inverse
     (4 x 3) about that centre; the pose (x, z, phi) with ``phi`` the direction of the line
     from contact 1 to contact 2 [rad]; and the twist ``G^+T (J v_f + J_c v_c)`` (vx, vz,
-    omega; the grasping constraint, eq. 3-60). Returns ``(radius, gqm)``: the sphere radius
-    [m] (NaN when not estimable) and the GQM (Q2) of ``H = G^+T J``. (Arrays come in to be
+    omega; the grasping constraint, eq. 3-60). Returns ``(radius, gqm, squeeze_sum)``: the
+    sphere radius [m] (NaN when not estimable), the GQM (Q2) of ``H = G^+T J`` and the squeeze
+    line's normal sum (:func:`squeeze_line`; at or below zero the contacts face away and no
+    squeeze is possible). (Arrays come in to be
     filled: numba's boxing of a returned array costs more than the caller's ``np.empty``.)
     """
     points, rotations, J, Jc = contact_kinematics(pad_rot, pad_pos, local, parent_jac, parent_pos, cols, carriage)
@@ -296,6 +320,6 @@ def estimate_terms(
     Gp_out[:] = Gp
     pose_out[:] = pose
     twist_out[:] = twist
-    return radius, isotropy_3(H)
+    return radius, isotropy_3(H), squeeze_line(points, rotations, np.empty(4))
 
 

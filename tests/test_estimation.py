@@ -63,7 +63,8 @@ def test_contacts_facing_away_are_no_valid_grasp():
     is the test, exactly the one grip_internal uses."""
     import numpy as np
 
-    from sdh_control.control_kernels import grip_internal, squeeze_line
+    from sdh_control.control_kernels import grip_internal
+    from sdh_control.planar_kernels import squeeze_line
 
     R = np.stack([np.eye(3), np.diag([-1.0, 1.0, -1.0])])  # contact 1 normal +x, contact 2 normal -x
     p = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
@@ -75,8 +76,9 @@ def test_contacts_facing_away_are_no_valid_grasp():
 
 
 def test_the_estimator_calls_a_grasp_whose_contacts_face_away_invalid(monkeypatch):
-    """The estimator's validity is the squeeze line's sign: forced to face away, a measurement
-    that otherwise gives a valid estimate gives an invalid one (NaN pose, no kinematics)."""
+    """The estimator's validity is the squeeze line's sign (estimate_terms' ``squeeze_sum``):
+    forced to face away, a measurement that otherwise gives a valid estimate gives an invalid
+    one (NaN pose, no kinematics)."""
     import math
 
     import sdh_control.estimation as estimation
@@ -85,6 +87,7 @@ def test_the_estimator_calls_a_grasp_whose_contacts_face_away_invalid(monkeypatc
     est = estimation.ObjectEstimator(HandModel())
     good = est.estimate(meas())
     assert good.valid and good.kinematics is not None
-    monkeypatch.setattr(estimation, "squeeze_line", lambda points, rotations, f: -1.0)
+    real = estimation.estimate_terms
+    monkeypatch.setattr(estimation, "estimate_terms", lambda *a: (*real(*a)[:2], -1.0))
     bad = est.estimate(meas())
     assert not bad.valid and bad.kinematics is None and all(math.isnan(x) for x in bad.pose)
