@@ -80,13 +80,16 @@ class ControllerConfig:
         4.1 N but the 0.5 kg ball is lost (docs/results.md).
     slip_deadband_m_s: the extremum seeking's slip dead band (eq. RF4,
         :meth:`~sdh_control.extremum_seeking.ExtremumSeeking.update`): a finger's filtered slip
-        raises the reference only by what it exceeds this [m/s] (0: the thesis' law). The COP
+        raises the reference only by what it exceeds this [m/s] (default 0.006 since the second
+        change of 2026-12-18; 0: the thesis' law). The COP
         creeps by a few mm/s as the load shifts on the soft contact, and a hanging load's swing
         moves it back and forth; neither is the item sliding away.
     slip_deadband_in_probe: the dead band applies also while the load phase's lift-off probes
-        (with ``gamma_load``); False: only at the move gain ``gamma`` (the transport, the hold).
+        (with ``gamma_load``); False (the default): only at the move gain ``gamma`` (the
+        transport, the hold, the pause after the lift).
     squeeze_start_min_n: the squeeze's ramp starts from the force the pads feel when the grasp
-        is captured, but not below this [N] (0: from the felt force). Pads that report a light
+        is captured, but not below this [N] (default 0.5 since the second change of 2026-12-18;
+        0: from the felt force, the thesis'). Pads that report a light
         touch late (a frame's age, the taxels' response) see it decayed, and a ramp from that
         reference lets the contact go (docs/results.md, SENSOR).
     memory_descent: with a product memory (:func:`sdh_control.memory.start_config`, eq. M1),
@@ -125,9 +128,9 @@ class ControllerConfig:
     close_kd: float = 0.06
     load_mass_always: bool = True
     memory_descent: float = 0.8
-    squeeze_start_min_n: float = 0.0
-    slip_deadband_m_s: float = 0.0
-    slip_deadband_in_probe: bool = True
+    squeeze_start_min_n: float = 0.5
+    slip_deadband_m_s: float = ESCParams.deadband_m_s
+    slip_deadband_in_probe: bool = ESCParams.deadband_in_probe
 
     def __post_init__(self) -> None:
         for name, f in self.__dataclass_fields__.items():  # types first: "100" is no gain, "no" no flag

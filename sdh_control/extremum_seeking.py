@@ -31,15 +31,19 @@ class ESCParams:
         the default controller's (with the load phase and the mass estimate).
     fn_init_n: initial reference [N] (2.45: m_nom g / mu_nom of the nominal ball).
     deadband_m_s: the slip dead band ``eta_0`` of eq. RF4 [m/s]: a finger's filtered slip
-        raises the reference only by what it exceeds this (0: the thesis' law).
+        raises the reference only by what it exceeds this (0: the thesis' law). 6 mm/s, the
+        default since the second change of 2026-12-18 (docs/results.md, "The dead band and the
+        squeeze floor as defaults"): the COP creep of a load settling on the soft contact and
+        a hanging load's swing stay below it, a slide does not.
     deadband_in_probe: the band applies also to a step with a probing gain (``gamma`` given to
-        :meth:`ExtremumSeeking.update`, the load phase's lift-off); False: only at the own gain.
+        :meth:`ExtremumSeeking.update`, the load phase's lift-off); False (the default): only at
+        the own gain, so the lift-off's probe still feels every slip.
     """
 
     gamma_n_per_m: float = 70.0
     fn_init_n: float = 2.45
-    deadband_m_s: float = 0.0
-    deadband_in_probe: bool = True
+    deadband_m_s: float = 0.006
+    deadband_in_probe: bool = False
 
     def __post_init__(self) -> None:
         require_nonnegative(self.gamma_n_per_m, "gamma_n_per_m")

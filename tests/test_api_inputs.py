@@ -439,7 +439,7 @@ def test_planar_grasp_matrix_is_the_checked_kernel() -> None:
     (dict(eta1_f="0.1"), "eta1_f"), (dict(eta1_f=1e308, eta2_f=1e308, fn_limit_n=math.inf), "eta1_f"),
 ])
 def test_extremum_seeking_update_refuses_nan_and_a_negative_step(kwargs, field) -> None:
-    esc = ExtremumSeeking()
+    esc = ExtremumSeeking(ESCParams(deadband_m_s=0.0))  # the thesis' law
     args = dict(eta1_f=0.01, eta2_f=0.01, dt_s=5e-4, fn_limit_n=10.0) | kwargs
     with pytest.raises(ValueError, match=field):
         esc.update(**args)

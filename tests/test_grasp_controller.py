@@ -145,6 +145,7 @@ def test_squeeze_ramps_from_start_force_to_fn_init(hand, f_start):
     ctl = GraspController(hand)
     assert ctl.start_grasp(meas(forces=(f_start / 2, f_start / 2)))
     fn_init = ctl.config.fn_init_n
+    f_start = max(f_start, ctl.config.squeeze_start_min_n)  # the default floor (0.5 N) lifts a light touch
     for r in (0.0, 0.25, 0.5, 1.0, 1.7, -0.3):
         out = ctl.grasp(meas(), PALM, SQUEEZE, ramp=r)
         rc = min(max(r, 0.0), 1.0)
@@ -176,34 +177,42 @@ def _slide(ctl, speed, n, mode=MOVE, probing=False, u0=U0):
     return outs
 
 
-@pytest.mark.parametrize("speed", [0.01, -0.004])
-def test_esc_rate_is_gamma_times_filtered_slip(hand, speed):
-    ctl = grasped(hand)
-    gamma = ctl.config.gamma
+@pytest.mark.parametrize("band", [None, 0.0])  # the default dead band (eq. RF4), none (eq. 4-46)
+@pytest.mark.parametrize("speed", [0.01, -0.009])
+def test_esc_rate_is_gamma_times_filtered_slip(hand, speed, band):
+    ctl = grasped(hand) if band is None else grasped(hand, slip_deadband_m_s=band)
+    gamma, eta_0 = ctl.config.gamma, ctl.config.slip_deadband_m_s
+    assert eta_0 == (0.006 if band is None else 0.0)
     outs = _slide(ctl, speed, 200)
     fn = np.array([o.fn_ref_n for o in outs])
     eta = np.array([o.slip_filtered for o in outs])
     assert not any(o.ct.saturated for o in outs)
-    # f_ref,k+1 - f_ref,k = gamma (|eta_1| + |eta_2|) dt (eq. 4-46), tick by tick
-    np.testing.assert_allclose(np.diff(fn), gamma * np.abs(eta[:-1]).sum(axis=1) * DT, rtol=0, atol=1e-12)
+    # f_ref,k+1 - f_ref,k = gamma (max(|eta_1| - eta_0, 0) + max(|eta_2| - eta_0, 0)) dt (eq. RF4;
+    # eq. 4-46 with eta_0 = 0), tick by tick
+    excess = np.maximum(np.abs(eta[:-1]) - eta_0, 0.0).sum(axis=1)
+    np.testing.assert_allclose(np.diff(fn), gamma * excess * DT, rtol=0, atol=1e-12)
     # the filtered slip converges to the COP speed (per finger: one pad in contact)
     np.testing.assert_allclose(eta[20:], speed, rtol=1e-3)
-    # over the window the reference grew by gamma * 2 |speed| * T within 2 %
-    growth = fn[-1] - fn[0]
-    expected = gamma * 2 * abs(speed) * (len(fn) - 1) * DT
+    # over the window (after the filter's rise) the reference grew by gamma * 2 (|speed| - eta_0) * T within 2 %
+    growth = fn[-1] - fn[20]
+    expected = gamma * 2 * (abs(speed) - eta_0) * (len(fn) - 21) * DT
     assert growth == pytest.approx(expected, rel=0.02)
     assert growth > 0
 
 
 def test_load_probe_uses_gamma_load(hand):
+    """At the probing gain the reference grows gamma_load / gamma times as fast as at the move
+    gain (no dead band: eq. 4-46 for both); with the default band only the move gain's step loses it."""
     speed, n = 0.01, 200
-    move = _slide(grasped(hand), speed, n, mode=MOVE)
-    probe = _slide(grasped(hand), speed, n, mode=LOAD, probing=True)
-    plain = _slide(grasped(hand), speed, n, mode=LOAD, probing=False)
+    move = _slide(grasped(hand, slip_deadband_m_s=0.0), speed, n, mode=MOVE)
+    probe = _slide(grasped(hand, slip_deadband_m_s=0.0), speed, n, mode=LOAD, probing=True)
+    plain = _slide(grasped(hand, slip_deadband_m_s=0.0), speed, n, mode=LOAD, probing=False)
     cfg = ControllerConfig()
     g_move = move[-1].fn_ref_n - move[0].fn_ref_n
     assert probe[-1].fn_ref_n - probe[0].fn_ref_n == pytest.approx(g_move * cfg.gamma_load / cfg.gamma, rel=1e-9)
     assert plain[-1].fn_ref_n - plain[0].fn_ref_n == pytest.approx(g_move, rel=1e-9)
+    banded = _slide(grasped(hand), speed, n, mode=LOAD, probing=True)  # the default: the band spares the probe
+    assert banded[-1].fn_ref_n == probe[-1].fn_ref_n
 
 
 @settings(max_examples=25, deadline=None)
@@ -433,7 +442,7 @@ def test_slip_dead_band_is_eq_rf4() -> None:
     before = esc.fn_ref_n
     assert esc.update(0.005, -0.0049, 0.01) == before  # both within the band: no change
     assert esc.update(-0.007, 0.009, 0.01) == pytest.approx(before + 100.0 * (0.002 + 0.004) * 0.01, rel=1e-12)
-    thesis = ExtremumSeeking(ESCParams(100.0, 2.0))
+    thesis = ExtremumSeeking(ESCParams(100.0, 2.0, deadband_m_s=0.0))
     assert thesis.update(0.008, -0.003, 0.01) == 2.0 + 100.0 * (0.008 + 0.003) * 0.01
     assert ControllerConfig(slip_deadband_m_s=0.004).esc_params.deadband_m_s == 0.004
     with pytest.raises(ValueError, match="slip_deadband_m_s"):
@@ -464,6 +473,7 @@ def test_the_dead_band_can_spare_the_probe() -> None:
     assert esc.update(0.008, 0.0, 0.01, gamma=300.0) == pytest.approx(2.0 + 300.0 * 0.008 * 0.01, rel=1e-12)
     before = esc.fn_ref_n
     assert esc.update(0.008, 0.0, 0.01) == pytest.approx(before + 100.0 * 0.003 * 0.01, rel=1e-12)
-    both = ExtremumSeeking(ESCParams(100.0, 2.0, deadband_m_s=0.005))
+    both = ExtremumSeeking(ESCParams(100.0, 2.0, deadband_m_s=0.005, deadband_in_probe=True))
     assert both.update(0.008, 0.0, 0.01, gamma=300.0) == pytest.approx(2.0 + 300.0 * 0.003 * 0.01, rel=1e-12)
-    assert ControllerConfig(slip_deadband_in_probe=False).esc_params.deadband_in_probe is False
+    assert ControllerConfig(slip_deadband_in_probe=True).esc_params.deadband_in_probe is True
+    assert ControllerConfig().esc_params.deadband_in_probe is False  # the default
