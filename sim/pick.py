@@ -18,6 +18,7 @@ from typing import Any, Sequence
 from sdh_control.config import ControllerConfig
 from sdh_control.memory import ProductMemory
 from sdh_control.grasp_pose import APPROACH_OPENING_RAD
+from sdh_control.sequence_config import SequenceConfig
 from sdh_control.sequencer import PHASES
 from sim.analysis.bound_flags import exceeded_bounds
 from sim.analysis.metrics import item_bounds, run_metrics
@@ -65,6 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-load-phase", action="store_true", help="no slow lift-off before transport")
     p.add_argument("--no-place", action="store_true",
                    help="do not place the item: hold it above the place box (the pick before placing)")
+    p.add_argument("--hold-s", type=float, metavar="S",
+                   help=f"hold the item above the place box for S seconds (implies --no-place; default "
+                        f"{SequenceConfig.hold_s:g}); the JSON's fn_ref_hold_growth says how much the reference grew")
     p.add_argument("--thesis", action="store_true",
                    help="the thesis' settings (sim/data/presets/thesis.toml): " + ", ".join(
                        f"{k} {v:g}" if isinstance(v, float) else f"{k} {str(v).lower()}"
@@ -105,6 +109,7 @@ def config_of(
     excite: bool | None = None,
     load_phase: bool | None = None,
     place: bool | None = None,
+    hold_s: float | None = None,
     thesis: bool = False,
     mu_static: float | None = None,
     mu_kinetic: float | None = None,
@@ -119,7 +124,8 @@ def config_of(
     ``gentle_close`` True sets ``close_clearance_rad`` to the approach's opening, False unsets it)."""
     options = {"product": product, "product_file": None if product_file is None else str(product_file),
                "gamma": gamma, "kp": kp, "kd": kd, "fn_init_n": fn_init, "constant_force_n": constant_force,
-               "excite": excite, "load_phase": load_phase, "place": place, "mu_static": mu_static, "mu_kinetic": mu_kinetic,
+               "excite": excite, "load_phase": load_phase, "hold_s": hold_s,
+               "place": False if hold_s is not None and place is None else place, "mu_static": mu_static, "mu_kinetic": mu_kinetic,
                "dt_s": dt, "ground_truth_estimate": ground_truth, "sensor": sensor,
                "close_clearance_rad": None if gentle_close is None else (APPROACH_OPENING_RAD if gentle_close else "none")}
     params = {name: v for name, v in options.items() if v is not None}
@@ -200,6 +206,8 @@ def summary_text(metrics: dict[str, Any]) -> str:
            f"release drop {f('release_drop_m', '{:.4f}')} m; floor impact {f('place_impact_n')} N "
            f"({f('place_impact_ratio')} x weight); peak grip {f('place_grip_peak_n')} N "
            f"({f('place_grip_ratio')} x f_n,max)"] if metrics.get("placed") is not None else []),
+        *([f"hold           the reference grew {100.0 * metrics['fn_ref_hold_growth']:+.1f} % over the hold"]
+          if metrics.get("fn_ref_hold_growth") is not None else []),
         "phase starts   " + ", ".join(f"{k} {v:.2f}" for k, v in sorted(metrics["phases"].items(),
                                                                     key=lambda kv: PHASES.index(kv[0]))) + " s",
         f"time           sim {f('sim_time_s')} s, wall {f('wall_time_s')} s, real-time factor {f('real_time_factor')}",
@@ -216,7 +224,7 @@ def summary_text(metrics: dict[str, Any]) -> str:
 
 
 def _check_finite(args: argparse.Namespace) -> None:
-    for name in ("gamma", "kp", "kd", "fn_init", "constant_force", "mu_static", "mu_kinetic", "dt", "fps"):
+    for name in ("gamma", "kp", "kd", "fn_init", "constant_force", "mu_static", "mu_kinetic", "dt", "fps", "hold_s"):
         v = getattr(args, name)
         if v is not None and not math.isfinite(v):
             raise InputError(f"--{name.replace('_', '-')} must be a finite number, got {v}")
@@ -281,7 +289,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             product_file=args.product_file, gamma=args.gamma, kp=args.kp, kd=args.kd, fn_init=args.fn_init,
             constant_force=args.constant_force, excite=True if args.excite else None,
             load_phase=False if args.no_load_phase else None, place=False if args.no_place else None,
-            thesis=args.thesis, preset=args.preset, mu_static=args.mu_static,
+            hold_s=args.hold_s, thesis=args.thesis, preset=args.preset, mu_static=args.mu_static,
             mu_kinetic=args.mu_kinetic, dt=args.dt, ground_truth=True if args.ground_truth else None,
             gentle_close=args.gentle_close, sensor=args.sensor,
             progress_for=None if args.quiet else progress_for,

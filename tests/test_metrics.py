@@ -168,3 +168,28 @@ def test_measured_peak_by_phase(short_run):
     # pad's 49 mm/s at 0.6 rad/s = 3.3 N (0.15 N: the stiffness term of the first ticks)
     d = short_run.config.product.damping_n_s_per_m
     assert by["close"] == pytest.approx(d * 0.049, abs=0.15)
+
+
+def test_hold_growth_is_the_references_relative_change_over_the_hold():
+    """``f_ref,end / f_ref,start - 1`` over the hold's finite rows, exactly; NaN without a hold."""
+    from sim.analysis.metrics import hold_growth
+
+    hold, move = PHASES.index("hold"), PHASES.index("transport")
+    phase = np.array([move, move, hold, hold, hold, hold])
+    ref = np.array([9.0, 4.0, 4.0, np.nan, 4.5, 4.2])
+    assert hold_growth({"phase": phase, "fn_ref": ref}) == 4.2 / 4.0 - 1.0
+    assert math.isnan(hold_growth({"phase": np.full(4, move), "fn_ref": np.ones(4)}))
+
+
+def test_no_hold_no_growth(short_run):
+    assert run_metrics(short_run)["fn_ref_hold_growth"] is None
+
+
+@pytest.mark.slow
+def test_the_pendulums_reference_does_not_ratchet_over_a_long_hold():
+    """Issue 12: held for 10 s above the place box, the defaults' reference grows by less than 5 %
+    (measured +3.9 %; the defaults before the dead band +88.9 %) and the item stays held."""
+    from sim.config.run_config import resolve
+
+    m = run_metrics(run_scenario(resolve({"product": "pendulum", "hold_s": 10.0, "place": False})))
+    assert m["held"] and 0.0 <= m["fn_ref_hold_growth"] < 0.05

@@ -95,6 +95,8 @@ def _bad_inputs(tmp: Path) -> list[tuple[list[str], str]]:
         (["--no-such-option"], "--no-such-option"),
         (["--repeat", "0"], "--repeat"),
         (["--repeat", "21"], "--repeat"),
+        (["--hold-s", "nan"], "--hold-s"),
+        (["--hold-s", "-1"], "hold_s"),
     ]
 
 
@@ -219,6 +221,12 @@ def test_numerical_failure_is_not_bad_input(capsys):
     code = pick.main(["--fn-init", "200", "--quiet"])
     err = capsys.readouterr().err
     assert code in (0, 3), err
+
+
+def test_hold_s_holds_instead_of_placing():
+    cfg = pick.config_of(hold_s=10.0)
+    assert (cfg.sequence.hold_s, cfg.sequence.place) == (10.0, False)
+    assert pick.config_of().sequence.place is True
 
 
 def test_gentle_close_sets_the_clearance_to_the_approach_opening():

@@ -97,6 +97,15 @@ def peak_by_phase(series: dict[str, np.ndarray], key: str = "fn_meas", first: st
     return out
 
 
+def hold_growth(series: dict[str, np.ndarray]) -> float:
+    """How much the reference grew over the hold (the pick without placing: the item held above
+    the place box), ``f_ref,end / f_ref,start - 1`` over the hold's finite samples [-]; NaN
+    without a hold. A reference that ratchets up on a hanging load's swing shows here."""
+    ref = series["fn_ref"][series["phase"] == PHASES.index("hold")]
+    ref = ref[np.isfinite(ref)]
+    return float(ref[-1] / ref[0] - 1.0) if ref.size and ref[0] > 0.0 else math.nan
+
+
 def run_metrics(result: RunResult) -> dict[str, Any]:
     """The run's scalar metrics as a JSON-ready dict (NaN -> None)."""
     s = result.series
@@ -140,6 +149,7 @@ def run_metrics(result: RunResult) -> dict[str, Any]:
         "fn_measured_peak_n": _finite_stat(fn_meas, np.max),
         "fn_measured_mean_n": _finite_stat(fn_meas, np.mean),
         "fn_measured_peak_by_phase": peak_by_phase(s),
+        "fn_ref_hold_growth": hold_growth(s),
         "fn_min_static_n": bounds.fn_min_static_n,
         "fn_min_kinetic_n": bounds.fn_min_kinetic_n,
         "fn_max_n": bounds.fn_max_n,
