@@ -22,10 +22,19 @@ import numpy as np
 
 from sdh_control.tactile import pad_reading_values
 
-__all__ = ["taxel_integrals_into", "patch_into", "pad_frame_into", "pad_frame_one", "GL_NODES", "GL_WEIGHTS"]
+__all__ = ["taxel_integrals_into", "patch_into", "patch_radius", "pads_frames_into", "GL_NODES", "GL_WEIGHTS"]
 
 #: 4-point Gauss-Legendre nodes and weights on [-1, 1]
 GL_NODES, GL_WEIGHTS = np.polynomial.legendre.leggauss(4)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _chord_primitive(w2: float, t: float) -> float:
+    """``2 int_0^t sqrt(w^2 - y^2) dy = t s + w^2 atan2(t, s)``, ``s = sqrt(w^2 - t^2)``, for
+    ``|t| <= w`` (the closed form of the module docstring)."""
+    s = w2 - t * t
+    s = math.sqrt(s) if s > 0.0 else 0.0
+    return w2 * math.atan2(t, s) + t * s
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -86,11 +95,18 @@ def taxel_integrals_into(
             if w2 < 0.0:
                 w2 = 0.0
             w = math.sqrt(w2)
+            # the chord primitive at t = clamp(dv, -w, w); an edge beyond the chord's ends
+            # takes the end's value, computed once per end (the same operations on the same t)
+            prim_lo = _chord_primitive(w2, -w)
+            prim_hi = _chord_primitive(w2, w)
             for j in range(n_e):
-                t = min(max(dv[j], -w), w)
-                s = w2 - t * t
-                s = math.sqrt(s) if s > 0.0 else 0.0
-                prim[j] = w2 * math.atan2(t, s) + t * s
+                d = dv[j]
+                if d >= w:
+                    prim[j] = prim_hi
+                elif d <= -w:
+                    prim[j] = prim_lo
+                else:
+                    prim[j] = _chord_primitive(w2, d)
             hw = 0.5 * half * weights[g]
             for j in range(n_cols):
                 val = hw * (prim[j + 1] - prim[j])
@@ -118,31 +134,50 @@ def patch_into(
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def pad_frame_into(
-    p: np.ndarray, scratch: np.ndarray, u_edges: np.ndarray, v_edges: np.ndarray, pitch: float,
-    taxel_area: float, u_centres: np.ndarray, v_centres: np.ndarray, patches: np.ndarray,
-    nodes: np.ndarray, weights: np.ndarray,
-) -> tuple[float, float, float]:
-    """One pad's frame from its contacts in one call: the sum of :func:`patch_into` of each
-    row ``(u, v, force, a)`` of ``patches`` into ``p`` [Pa] (``scratch`` is work space), then
-    its total force [N] and centre of pressure (u, v) [m] as ``read_pad`` computes them."""
-    p[:, :] = 0.0
-    for k in range(patches.shape[0]):
-        patch_into(scratch, u_edges, v_edges, pitch, taxel_area, patches[k, 0], patches[k, 1],
-                   patches[k, 2], patches[k, 3], nodes, weights)
-        p += scratch
-    return pad_reading_values(p, u_centres, v_centres, taxel_area)
+def patch_radius(penetration_m: float, radius_m: float, min_radius_m: float) -> float:
+    """Patch radius of a sphere of radius ``R`` pressed a depth ``delta`` into a flat face [m]:
+    ``a = sqrt(2 R delta - delta^2)`` with ``delta`` capped at ``R``, then at least
+    ``min_radius_m`` (:mod:`sim.physics.pad_synthesis`, "Model"; no input checks)."""
+    d = min(penetration_m, radius_m)
+    return max(math.sqrt(max(d * (2.0 * radius_m - d), 0.0)), min_radius_m)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def pad_frame_one(
-    p: np.ndarray, scratch: np.ndarray, u_edges: np.ndarray, v_edges: np.ndarray, pitch: float,
-    taxel_area: float, u_centres: np.ndarray, v_centres: np.ndarray, u: float, v: float, force: float,
-    a: float, nodes: np.ndarray, weights: np.ndarray,
-) -> tuple[float, float, float]:
-    """:func:`pad_frame_into` of a single patch given as scalars (the usual case, one contact
-    on the pad: no patch array to build); the same operations, so the same bits."""
-    p[:, :] = 0.0
-    patch_into(scratch, u_edges, v_edges, pitch, taxel_area, u, v, force, a, nodes, weights)
-    p += scratch
-    return pad_reading_values(p, u_centres, v_centres, taxel_area)
+def pads_frames_into(
+    pressures: np.ndarray, scratch: np.ndarray, rows: np.ndarray, u_edges: np.ndarray, v_edges: np.ndarray,
+    pitch: np.ndarray, taxel_area: np.ndarray, min_patch: np.ndarray, u_centres: np.ndarray, v_centres: np.ndarray,
+    contacts: np.ndarray, n_contacts: int, readings: np.ndarray, nodes: np.ndarray, weights: np.ndarray,
+) -> None:
+    """Every pad's frame from the contacts on its face, in one call (the sensors' tick).
+
+    ``contacts[k]`` = (pad index, u [m], v [m], normal force [N], penetration [m], sphere
+    radius [m]) for ``k < n_contacts``. Pad ``i``'s pressures [Pa], ``pressures[i, :rows[i]]``,
+    are the sum, in contact order, of :func:`patch_into` of its contacts (zero without one;
+    ``scratch`` is work space), each a patch of :func:`patch_radius` (the penetration at
+    least 1 nm, a radius of 0, not a sphere, taken as one pitch; at least ``min_patch[i]``).
+    ``readings[i]`` = (total force [N], centre of pressure u, v [m], as ``read_pad`` computes
+    them (eq. 2-3), number of contacts). The per-pad geometry is stacked row by row:
+    ``u_edges[i, :rows[i] + 1]``, ``u_centres[i, :rows[i]]``, ``v_edges[i]``, ``v_centres[i]``,
+    ``pitch[i]``, ``taxel_area[i]``."""
+    for i in range(pressures.shape[0]):
+        n = rows[i]
+        p = pressures[i, :n]
+        s = scratch[i, :n]
+        ue = u_edges[i, :n + 1]
+        ve = v_edges[i]
+        p[:, :] = 0.0
+        count = 0
+        for k in range(n_contacts):
+            if contacts[k, 0] != i:
+                continue
+            pen, r = contacts[k, 4], contacts[k, 5]
+            a = patch_radius(pen if pen > 1e-9 else 1e-9, r if r > 0 else pitch[i], min_patch[i])
+            patch_into(s, ue, ve, pitch[i], taxel_area[i], contacts[k, 1], contacts[k, 2], contacts[k, 3], a,
+                       nodes, weights)
+            p += s
+            count += 1
+        force, cop_u, cop_v = pad_reading_values(p, u_centres[i, :n], v_centres[i], taxel_area[i])
+        readings[i, 0] = force
+        readings[i, 1] = cop_u
+        readings[i, 2] = cop_v
+        readings[i, 3] = count

@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 
 from sdh_control.tactile import PadGeometry
 from sdh_control.validation import require_finite, require_nonnegative, require_positive
-from sim.physics.pad_kernel import GL_NODES, GL_WEIGHTS, patch_into
+from sim.physics.pad_kernel import GL_NODES, GL_WEIGHTS, patch_into, patch_radius
 
 __all__ = [
     "MIN_PATCH_RADIUS_PITCHES",
@@ -147,10 +147,9 @@ def contact_patch_radius(
     return patch_radius_unchecked(d, r, floor)
 
 
-def patch_radius_unchecked(penetration_m: float, radius_m: float, min_radius_m: float) -> float:
-    """:func:`contact_patch_radius` without input checks (the sensors' hot path) [m]."""
-    d = min(penetration_m, radius_m)
-    return max(math.sqrt(max(d * (2.0 * radius_m - d), 0.0)), min_radius_m)
+#: :func:`contact_patch_radius` without input checks [m] (compiled: the sensors' synthesis
+#: kernel computes every patch's radius with it)
+patch_radius_unchecked = patch_radius
 
 
 def synthesise_patch(

@@ -22,8 +22,8 @@ import pybullet as pb
 from sdh_control.measurement import Measurement
 from sdh_control.model import PAD_FRAMES
 from sdh_control.tactile import DEFAULT_CONTACT_THRESHOLD_N, DISTAL_PAD, PROXIMAL_PAD, PadGeometry, PadReading, read_pad
-from sim.physics.pad_kernel import GL_NODES, GL_WEIGHTS, pad_frame_into, pad_frame_one
-from sim.physics.pad_synthesis import MIN_PATCH_RADIUS_PITCHES, SensorNoise, patch_radius_unchecked
+from sim.physics.pad_kernel import GL_NODES, GL_WEIGHTS, pads_frames_into
+from sim.physics.pad_synthesis import MIN_PATCH_RADIUS_PITCHES, SensorNoise
 from sim.physics.tactile_frames import TactileSystem
 from sim.physics.world import World
 
@@ -109,19 +109,13 @@ class PadSensors:
         self.rng = rng
         self._pad_link = {pad: world.gripper.link[pad] for pad in PAD_FRAMES}
         self._phalanx_pad = {pad.replace("_pad", "_link"): pad for pad in PAD_FRAMES}
-        self._pressure = {pad: np.zeros(PAD_GEOMETRY[pad].shape) for pad in PAD_FRAMES}
-        self._scratch = {pad: np.zeros(PAD_GEOMETRY[pad].shape) for pad in PAD_FRAMES}
+        self._pads = _PadFrames(tuple(PAD_GEOMETRY[pad] for pad in PAD_FRAMES))
+        self._pressure = dict(zip(PAD_FRAMES, self._pads.frames))  # the pads' own buffers
+        self._pad_index = {pad: i for i, pad in enumerate(PAD_FRAMES)}
         self._pad_links = [self._pad_link[pad] for pad in PAD_FRAMES]
         self._empty = read_pad(DISTAL_PAD, np.zeros(DISTAL_PAD.shape))
-        self._min_patch = {pad: MIN_PATCH_RADIUS_PITCHES * PAD_GEOMETRY[pad].pitch_m for pad in PAD_FRAMES}
         self._pad_phalanx = {pad: phalanx for phalanx, pad in self._phalanx_pad.items()}
         self._phalanx_of_pads = [self._pad_phalanx[pad] for pad in PAD_FRAMES]
-        # each pad's fixed arguments of the compiled synthesis, bound once
-        self._synth_args = {
-            pad: (self._pressure[pad], self._scratch[pad], g.u_edges_m, g.v_edges_m, g.pitch_m, g.taxel_area_m2,
-                  g.taxel_u_m, g.taxel_v_m)
-            for pad, g in PAD_GEOMETRY.items()
-        }
 
     def _pad_link_states(self) -> tuple:
         """pybullet link states of the four pad frames with velocities (one batched query)."""
@@ -178,25 +172,19 @@ class PadSensors:
 
     def pad_readings(self, contacts: list[TrueContact]) -> tuple[PadReading, ...]:
         """Synthesised taxel pressures of each pad, reduced to readings (PAD_FRAMES order)."""
-        by_pad: dict[str, list[TrueContact]] = {}
-        for c in contacts:
-            if c.pad is not None:
-                by_pad.setdefault(c.pad, []).append(c)
-        if self.noise is None:  # an untouched pad reads a zero frame: only touched ones are synthesised
-            readings = []
-            for pad in PAD_FRAMES:
-                mine = by_pad.get(pad)
-                if mine is None:
-                    readings.append(self._empty)
+        readings = self._pads.synthesise(contacts, self._pad_index).tolist()
+        if self.noise is None:  # an untouched pad reads a zero frame
+            out = []
+            for pad, (force, cop_u, cop_v, touched) in zip(PAD_FRAMES, readings):
+                if not touched:
+                    out.append(self._empty)
                     continue
-                force, cop_u, cop_v = self._synthesise(pad, mine)
                 if not math.isfinite(force):
                     raise ValueError(f"pad {pad}: non-finite synthesised pressures")
-                readings.append(PadReading(force, (cop_u, cop_v), force > DEFAULT_CONTACT_THRESHOLD_N))
-            return tuple(readings)
+                out.append(PadReading(force, (cop_u, cop_v), force > DEFAULT_CONTACT_THRESHOLD_N))
+            return tuple(out)
         out = []
         for pad in PAD_FRAMES:  # noise lands on every pad, touched or not
-            self._synthesise(pad, by_pad.get(pad, []))
             p = self._pressure[pad]
             self.noise.apply(p, self.rng)  # in place, then read the noisy frame
             out.append(read_pad(PAD_GEOMETRY[pad], p))
@@ -205,36 +193,8 @@ class PadSensors:
     def true_pressures(self, contacts: list[TrueContact]) -> list[np.ndarray]:
         """Exact taxel pressures [Pa] of every pad (PAD_FRAMES order; the pads' own buffers,
         overwritten by the next call), untouched pads zero."""
-        by_pad: dict[str, list[TrueContact]] = {}
-        for c in contacts:
-            if c.pad is not None:
-                by_pad.setdefault(c.pad, []).append(c)
-        out = []
-        for pad in PAD_FRAMES:
-            mine = by_pad.get(pad)
-            if mine is None:
-                self._pressure[pad].fill(0.0)
-            else:
-                self._synthesise(pad, mine)
-            out.append(self._pressure[pad])
-        return out
-
-    def _synthesise(self, pad: str, mine: list[TrueContact]) -> tuple[float, float, float]:
-        """Fill the pad's pressure frame from its contacts; returns the noiseless reading's
-        force [N] and COP (u, v) [m] (one compiled call: the synthesis and read_pad's
-        arithmetic)."""
-        args = self._synth_args[pad]
-        floor, pitch = self._min_patch[pad], args[4]
-        if len(mine) == 1:  # the usual case: no patch array to build
-            c = mine[0]
-            pen, r = c.penetration_m, c.radius_m
-            radius = patch_radius_unchecked(pen if pen > 1e-9 else 1e-9, r if r > 0 else pitch, floor)
-            return pad_frame_one(*args, c.u_m, c.v_m, c.normal_force_n, radius, GL_NODES, GL_WEIGHTS)
-        patches = np.array([
-            (c.u_m, c.v_m, c.normal_force_n,
-             patch_radius_unchecked(max(c.penetration_m, 1e-9), c.radius_m if c.radius_m > 0 else pitch, floor))
-            for c in mine]).reshape(-1, 4)
-        return pad_frame_into(*args, patches, GL_NODES, GL_WEIGHTS)
+        self._pads.synthesise(contacts, self._pad_index)
+        return list(self._pads.frames)
 
     def measure(self) -> SensorReadout:
         """One sample of every sensor, the ground-truth contacts behind it and the phalanx
@@ -248,3 +208,47 @@ class PadSensors:
             return SensorReadout(meas, contacts, dict(zip(self._phalanx_of_pads, states)))
         meas = Measurement(time_s=self.world.time_s, q=q, v=v, pads=self.pad_readings(contacts))
         return SensorReadout(meas, contacts, dict(zip(self._phalanx_of_pads, states)))
+
+
+class _PadFrames:
+    """The four pads' pressure frames and their synthesis as one compiled call per tick
+    (:func:`sim.physics.pad_kernel.pads_frames_into`): the geometry stacked once, the
+    contacts on pad faces written into a table the pads own (no per-tick arrays)."""
+
+    def __init__(self, pads: tuple[PadGeometry, ...], capacity: int = 8) -> None:
+        n = len(pads)
+        rows = max(g.rows for g in pads)
+        cols = pads[0].cols
+        if any(g.cols != cols for g in pads):
+            raise ValueError("the pads must have the same number of columns")
+        self._pressures = np.zeros((n, rows, cols))
+        self.frames = tuple(self._pressures[i, :g.rows] for i, g in enumerate(pads))  # C-contiguous views
+        u_edges, u_centres = np.zeros((n, rows + 1)), np.zeros((n, rows))
+        for i, g in enumerate(pads):
+            u_edges[i, :g.rows + 1] = g.u_edges_m
+            u_centres[i, :g.rows] = g.taxel_u_m
+        self._args = (
+            self._pressures, np.zeros((n, rows, cols)), np.array([g.rows for g in pads], dtype=np.int64), u_edges,
+            np.array([g.v_edges_m for g in pads]), np.array([g.pitch_m for g in pads]),
+            np.array([g.taxel_area_m2 for g in pads]), np.array([MIN_PATCH_RADIUS_PITCHES * g.pitch_m for g in pads]),
+            u_centres, np.array([g.taxel_v_m for g in pads]),
+        )
+        self.table = np.zeros((capacity, 6))
+        self.readings = np.zeros((n, 4))
+
+    def synthesise(self, contacts: list[TrueContact], pad_index: dict[str, int]) -> np.ndarray:
+        """Fill every pad's frame from the contacts on its face; returns the (pads, 4) array of
+        each pad's force [N], COP (u, v) [m] and number of contacts (the pads' own array,
+        overwritten next tick)."""
+        table = self.table
+        n = 0
+        for c in contacts:
+            pad = c.pad
+            if pad is None:
+                continue
+            if n == table.shape[0]:
+                self.table = table = np.concatenate([table, np.zeros_like(table)])
+            table[n] = (pad_index[pad], c.u_m, c.v_m, c.normal_force_n, c.penetration_m, c.radius_m)
+            n += 1
+        pads_frames_into(*self._args, table, n, self.readings, GL_NODES, GL_WEIGHTS)
+        return self.readings
