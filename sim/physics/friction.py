@@ -102,7 +102,7 @@ class FrictionSwitch:
             item_states = {
                 (body, link): st
                 for body, links in wanted.items()
-                for link, st in zip(links, pb.getLinkStates(body, links, computeLinkVelocity=1, physicsClientId=cid))
+                for link, st in zip(links, pb.getLinkStates(body, links, 1, 0, cid))
             }
         for c in contacts:
             p = c.point

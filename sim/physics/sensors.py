@@ -120,10 +120,8 @@ class PadSensors:
     def _pad_link_states(self) -> tuple:
         """pybullet link states of the four pad frames with velocities (one batched query)."""
         world = self.world
-        return pb.getLinkStates(
-            world.gripper.body_id, self._pad_links, computeLinkVelocity=1, computeForwardKinematics=1,
-            physicsClientId=world.cid,
-        )
+        # positional (every tick): computeLinkVelocity, computeForwardKinematics, physicsClientId
+        return pb.getLinkStates(world.gripper.body_id, self._pad_links, 1, 1, world.cid)
 
     def true_contacts(self, states: tuple | None = None) -> list[TrueContact]:
         """Every gripper contact with positive normal force, with pad coordinates.
@@ -137,7 +135,7 @@ class PadSensors:
         static = world.static_body_ids
         link_to_phalanx = world.link_to_phalanx
         out: list[TrueContact] = []
-        for c in pb.getContactPoints(bodyA=world.gripper.body_id, physicsClientId=cid):
+        for c in pb.getContactPoints(world.gripper.body_id, -1, -2, -2, cid):  # any body, any links
             force = c[9]
             if force <= 0.0 or c[2] in static:
                 continue
@@ -148,7 +146,7 @@ class PadSensors:
             frame = frames.get(pad)
             if frame is None:
                 st = by_pad[pad]
-                frame = frames[pad] = (st[4], pb.getMatrixFromQuaternion(st[5], physicsClientId=cid))
+                frame = frames[pad] = (st[4], pb.getMatrixFromQuaternion(st[5], cid))
             (ox, oy, oz), m = frame
             p = c[5]
             n = c[7]

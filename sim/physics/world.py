@@ -245,13 +245,10 @@ class World:
 
     def set_carriage(self, position: tuple[float, float], velocity: tuple[float, float]) -> None:
         """Carriage set-point (x, z) [m] and (vx, vz) [m/s], tracked by position control."""
-        pb.setJointMotorControlArray(
+        pb.setJointMotorControlArray(  # positional (every tick): targetPositions, targetVelocities, forces, gains
             self.gripper.body_id, self.carriage_joints, pb.POSITION_CONTROL,
-            targetPositions=[float(position[0]), float(position[1])],
-            targetVelocities=[float(velocity[0]), float(velocity[1])],
-            forces=[self.carriage_force_n] * 2,
-            positionGains=_CARRIAGE_KP, velocityGains=_CARRIAGE_KD,
-            physicsClientId=self.cid,
+            [float(position[0]), float(position[1])], [float(velocity[0]), float(velocity[1])],
+            [self.carriage_force_n] * 2, _CARRIAGE_KP, _CARRIAGE_KD, self.cid,
         )
 
     def place_carriage(self, position: tuple[float, float]) -> None:
@@ -267,8 +264,8 @@ class World:
 
     def gripper_joint_states(self) -> tuple[np.ndarray, np.ndarray]:
         """Measured ``q`` [m, rad] and ``v`` [m/s, rad/s] in Pinocchio order."""
-        states = pb.getJointStates(self.gripper.body_id, self.all_joints, physicsClientId=self.cid)
-        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+        q, v, _forces, _torques = zip(*pb.getJointStates(self.gripper.body_id, self.all_joints, self.cid))
+        return np.array(q), np.array(v)
 
     def link_pose(self, link: int, body: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """World position [m] and rotation matrix of a link's frame (URDF link frame)."""
@@ -320,7 +317,7 @@ class World:
         gjs, cid = pb.getJointStates, self.cid
         rows = []
         for it in items:
-            sx, sz = gjs(it.body_id, it.slider_joints, physicsClientId=cid)
+            sx, sz = gjs(it.body_id, it.slider_joints, cid)
             rows.append((sx[0], sz[0], sx[1], sz[1]))
         return rows
 
@@ -355,7 +352,7 @@ class World:
     # ------------------------------------------------------------ stepping
     def step(self) -> None:
         """Advance the physics by one time step."""
-        pb.stepSimulation(physicsClientId=self.cid)
+        pb.stepSimulation(self.cid)
         self.physics_steps += 1
         self.steps += 1
         self.time_s = self.steps * self.config.dt_s
