@@ -17,6 +17,8 @@ from sdh_control.validation import require_finite, require_finite_array
 
 __all__ = ["Measurement"]
 
+_F64, _SHAPE = np.dtype(np.float64), (6,)
+
 
 @dataclass(frozen=True)
 class Measurement:
@@ -46,16 +48,12 @@ class Measurement:
             if t > self.time_s:
                 raise ValueError(f"pad_time_s must not be later than time_s {self.time_s!r}, got {t!r}")
             object.__setattr__(self, "pad_time_s", t)
-        for name in ("q", "v"):
-            value = getattr(self, name)
-            if type(value) is not np.ndarray:  # a list of numbers: no strings, objects or None
-                require_finite_array(value, name)
-            arr = np.asarray(value, dtype=float)
-            # a measurement is built every control tick: plain-float checks (a numpy
-            # reduction costs more than six math.isfinite calls)
-            if arr.shape != (6,) or not all(map(math.isfinite, arr.tolist())):
-                raise ValueError(f"{name} must be 6 finite numbers, got {arr!r}")
-            object.__setattr__(self, name, arr)
+        q, v = self.q, self.v
+        # the common case in one test: two float64 arrays of six finite numbers (a sum of
+        # finite numbers that overflows is checked number by number below)
+        if not (type(q) is np.ndarray and type(v) is np.ndarray and q.dtype is _F64 and v.dtype is _F64
+                and q.shape == _SHAPE and v.shape == _SHAPE and math.isfinite(sum(q.tolist()) + sum(v.tolist()))):
+            self._check_joints()
         pads = self.pads
         if not (type(pads) is tuple and len(pads) == 4 and type(pads[0]) is PadReading and type(pads[1]) is PadReading
                 and type(pads[2]) is PadReading and type(pads[3]) is PadReading):
@@ -63,6 +61,17 @@ class Measurement:
                 raise ValueError(f"pads must be a tuple of PadReading, got {pads!r}")
             if len(pads) != len(PAD_FRAMES):
                 raise ValueError(f"pads must hold {len(PAD_FRAMES)} readings, got {len(pads)}")
+
+    def _check_joints(self) -> None:
+        """``q`` and ``v`` as float arrays of six finite numbers, or a ValueError naming them."""
+        for name in ("q", "v"):
+            value = getattr(self, name)
+            if type(value) is not np.ndarray:  # a list of numbers: no strings, objects or None
+                require_finite_array(value, name)
+            arr = np.asarray(value, dtype=float)
+            if arr.shape != _SHAPE or not all(map(math.isfinite, arr.tolist())):
+                raise ValueError(f"{name} must be 6 finite numbers, got {arr!r}")
+            object.__setattr__(self, name, arr)
 
     @property
     def pad_age_s(self) -> float:

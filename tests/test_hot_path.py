@@ -91,3 +91,25 @@ def test_unchecked_records_equal_the_checked_ones() -> None:
     assert pad == PadPoint("f1_distal_pad", 0.01, 0.002)
     with pytest.raises(ValueError):
         unchecked_constructor(PadPoint)("f1_distal_pad", 0.01)
+
+
+def test_measurement_fast_check_keeps_every_refusal() -> None:
+    """A Measurement's one-test check of two float64 arrays refuses what the per-joint checks
+    refuse (NaN, inf, a wrong length) with the field named, converts other numbers to float
+    arrays, and accepts finite joints whose sum overflows."""
+    from sdh_control.measurement import Measurement
+    from sdh_control.tactile import PadReading
+
+    pads = tuple(PadReading(0.0, (0.0, 0.0), False) for _ in range(4))
+    ok = np.arange(6.0)
+    assert Measurement(0.0, ok, ok, pads).q is ok  # the caller's float array, not a copy
+    big = np.full(6, 1e308)
+    assert Measurement(0.0, big, -big, pads).v.tolist() == (-big).tolist()
+    as_float = Measurement(0.0, np.arange(6), [0.5] * 6, pads)
+    assert as_float.q.dtype == np.float64 and as_float.v.tolist() == [0.5] * 6
+    for field, bad in (("q", np.array([0, 0, 0, 0, 0, np.nan])), ("v", np.array([np.inf] + [0.0] * 5)),
+                       ("q", np.zeros(5)), ("v", np.zeros(7))):
+        kw = dict(q=ok, v=ok)
+        kw[field] = bad
+        with pytest.raises(ValueError, match=f"^{field} must be 6 finite numbers"):
+            Measurement(0.0, kw["q"], kw["v"], pads)
