@@ -349,6 +349,12 @@ class World:
             raw = pb.getContactPoints(bodyA=body_a, bodyB=body_b, physicsClientId=self.cid)
         return [ContactPoint.from_pybullet(c) for c in raw]
 
+    def normal_force(self, body_a: int, link_a: int, bodies_b: frozenset[int]) -> float:
+        """Sum of the normal forces [N] of the contacts of ``body_a``'s link ``link_a`` with any
+        of ``bodies_b``, in pybullet's order (one query, the link filtered by pybullet; no
+        :class:`ContactPoint` built: read every tick)."""
+        return sum(c[9] for c in pb.getContactPoints(body_a, -1, link_a, -2, self.cid) if c[2] in bodies_b)
+
     # ------------------------------------------------------------ stepping
     def step(self) -> None:
         """Advance the physics by one time step."""

@@ -68,14 +68,15 @@ class Recorder:
         simulator's truth (contacts, sphere centres, the gripped ``centre``); ``q`` and
         ``tau`` as plain floats, ``kinetic`` the number of phalanges with kinetic friction, ``floor_fn`` the normal force
         between the item and the place box floor (truth) [N]."""
-        cf = finger_contact_summary(contacts)
+        fn_true, cf = _contact_summary(contacts)
         est = out.estimate
+        est_x, est_z = est.pose.tolist()[:2] if est is not None else (math.nan, math.nan)
         self.add(spheres, (
             t, phase_index, out.fn_ref_n, meas.grip_force_n,
-            sum(c.normal_force_n for c in contacts), out.gqm,
+            fn_true, out.gqm,
             out.slip_raw[0], out.slip_raw[1], out.slip_filtered[0], out.slip_filtered[1],
             q[0], q[1], centre[0], centre[2],
-            float(est.pose[0]) if est is not None else math.nan, float(est.pose[1]) if est is not None else math.nan,
+            est_x, est_z,
             penetration_m, tau[0], tau[1], tau[2], tau[3], kinetic,
             q[2], q[3], q[4], q[5], out.mass_kg,
             *cf[0], *cf[1], floor_fn,
@@ -98,19 +99,31 @@ class Recorder:
 def finger_contact_summary(contacts: list[TrueContact]) -> list[tuple[float, float, float, float]]:
     """Per finger: force-weighted contact point (x, z) and total contact force on the item
     (normal plus friction, world x, z) [m, N]; NaN without contact."""
+    return _contact_summary(contacts)[1]
+
+
+def _contact_summary(contacts: list[TrueContact]) -> tuple[float, list[tuple[float, float, float, float]]]:
+    """The total normal force of all contacts [N] (``sum``'s order and start) and
+    :func:`finger_contact_summary`, in one pass over the contacts (each finger's sums in
+    contact order)."""
+    fn_true = 0
+    f1, f2 = [0.0] * 5, [0.0] * 5  # total normal force, its moments (x, z), force on the item (x, z)
+    for c in contacts:
+        fn = c.normal_force_n
+        fn_true += fn
+        phalanx = c.phalanx
+        acc = f1 if phalanx.startswith("f1_") else f2 if phalanx.startswith("f2_") else None
+        if acc is not None:
+            n, p, fr = c.normal, c.point, c.friction_n
+            acc[0] += fn
+            acc[1] += fn * p[0]
+            acc[2] += fn * p[2]
+            acc[3] -= fn * n[0] + fr[0]
+            acc[4] -= fn * n[2] + fr[2]
     out = []
-    for f in ("f1_", "f2_"):
-        total = px = pz = fx = fz = 0.0
-        for c in contacts:
-            if c.phalanx.startswith(f):
-                n, p, fr, fn = c.normal, c.point, c.friction_n, c.normal_force_n
-                total += fn
-                px += fn * p[0]
-                pz += fn * p[2]
-                fx -= fn * n[0] + fr[0]
-                fz -= fn * n[2] + fr[2]
+    for total, px, pz, fx, fz in (f1, f2):
         if total <= 0:
             out.append((math.nan, math.nan, 0.0, 0.0))
         else:
             out.append((px / total, pz / total, fx, fz))
-    return out
+    return fn_true, out

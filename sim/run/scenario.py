@@ -227,7 +227,7 @@ def _run(
         c5 = clock()
         stages["monitor"] += c5 - c4
         if step % config.record_every == 0:
-            floor_fn = sum(c.normal_force_n for c in world.contacts(place_box_id) if c.link_a == 0 and c.body_b in item_ids)
+            floor_fn = world.normal_force(place_box_id, 0, item_ids)  # the place box's floor link
             rec.add_tick(t, PHASES.index(tick.phase.value), out, meas, contacts, spheres, centre, ql, tl, pen,
                          float(sum(friction.kinetic.values())), floor_fn)
         c6 = clock()
