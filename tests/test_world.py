@@ -359,3 +359,22 @@ def test_world_geometry_and_close():
     w.close()
     w.close()
     assert not pb.isConnected(physicsClientId=cid)
+
+
+def test_normal_force_of_a_link_is_the_filtered_contact_sum():
+    """World.normal_force (the recorder's place-box floor force): a ball resting on the place
+    box floor (link 0) presses it with its weight and the 0.1 g slider's (to 1e-4), exactly the
+    sum of the unpacked contacts of that link with the ball; nothing from other bodies or links."""
+    p = get_product("nominal_ball")
+    with World(carriage_start=(0.0, 0.6)) as w:
+        box = w.boxes[1]
+        item = build_product(w, p, (box.centre_x_m, box.floor_z_m + p.radius_m))
+        for _ in range(600):  # 0.3 s: settled (see the floor penetration test)
+            w.step()
+        place, ball = w.static_body_ids[1], frozenset(item.body_ids)
+        fn = w.normal_force(place, 0, ball)
+        assert fn == pytest.approx((p.mass_kg + SLIDER_MASS) * G, rel=1e-4)
+        assert fn == sum(c.normal_force_n for c in w.contacts(place) if c.link_a == 0 and c.body_b in ball)
+        assert w.normal_force(place, 0, frozenset()) == 0
+        assert w.normal_force(place, 1, ball) == 0  # a wall
+        assert w.normal_force(w.static_body_ids[0], 0, ball) == 0  # the pick box
