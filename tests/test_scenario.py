@@ -87,13 +87,15 @@ def test_defaults_hold_the_nominal_ball_below_fn_max(nominal):
 def test_every_grasp_row_has_a_reference_and_the_squeeze_ramps_from_the_felt_force(nominal):
     """Rows are recorded with the phase their controller output belongs to: the step on which
     the fingers close on the item is a close row (no reference), and the squeeze starts from
-    the force felt at that moment (the ramp's start) and ends at f_n,init."""
+    the force felt at that moment, but not below the squeeze floor (the ramp's start), and ends
+    at f_n,init."""
     s = nominal.series
     sq = _rows(nominal, "squeeze")
     assert np.all(np.isnan(s["fn_ref"][s["phase"] < PHASES.index("squeeze")]))
     assert np.all(np.isfinite(s["fn_ref"][s["phase"] >= PHASES.index("squeeze")]))
     first = np.flatnonzero(sq)[0]
-    assert s["fn_ref"][first] == pytest.approx(s["fn_meas"][first - 1], abs=0.05)  # ramp start [N]
+    start = max(s["fn_meas"][first - 1], ControllerConfig().squeeze_start_min_n)  # the gentle touch: 0.45 N
+    assert s["fn_ref"][first] == pytest.approx(start, abs=0.05)  # ramp start [N]
     assert s["fn_ref"][np.flatnonzero(sq)[-1]] == pytest.approx(ControllerConfig().fn_init_n, abs=1e-9)
 
 
