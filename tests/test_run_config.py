@@ -49,7 +49,7 @@ def test_the_thesis_preset_is_data():
         "scenario": {},
         "controller": {"gamma": 50.0, "kp": 100.0, "kd": 500.0, "mass_rate": 0.0, "mass_rate_load": 0.0,
                        "reference_is_total_normal": False, "close_clearance_rad": None,
-                       "slip_deadband_m_s": 0.0, "squeeze_start_min_n": 0.0},
+                       "slip_deadband_m_s": 0.0, "squeeze_start_min_n": 0.0, "slip_deadband_in_probe": True},
         "sequence": {"load_phase": False, "place": False},
     }
     t = resolve({"thesis": True})
@@ -60,7 +60,8 @@ def test_the_thesis_preset_is_data():
     e = resolve({"thesis": True, "gamma": 70, "load_phase": True})
     assert (e.controller.gamma, e.sequence.load_phase, e.controller.kp) == (70.0, True, 100.0)
     thesis_law = dict(gamma=50.0, mass_rate=0.0, mass_rate_load=0.0, reference_is_total_normal=False,
-                      close_clearance_rad=None, slip_deadband_m_s=0.0, squeeze_start_min_n=0.0)
+                      close_clearance_rad=None, slip_deadband_m_s=0.0, squeeze_start_min_n=0.0,
+                      slip_deadband_in_probe=True)
     assert dataclasses.replace(e.controller, **thesis_law) == dataclasses.replace(ControllerConfig(), **thesis_law)
     with pytest.raises(ValueError, match=r"unknown preset 'thesys' \(did you mean 'thesis'\?\)"):
         resolve({"preset": "thesys"})
