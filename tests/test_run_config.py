@@ -169,3 +169,14 @@ def test_gentle_closing_parameters_are_flat_sweep_parameters():
     assert resolve({"close_clearance_rad": "none"}).controller.close_clearance_rad is None
     with pytest.raises(ValueError, match="close_slow_rad_s"):
         resolve({"close_clearance_rad": 0.25, "close_slow_rad_s": 1.0})  # above close_speed_rad_s
+
+
+def test_the_before_deadband_preset_is_the_defaults_without_band_and_floor():
+    """``before_deadband`` differs from the defaults in exactly the three fields of the second
+    change of 2026-12-18, set to their former values (so its runs keep their former run keys)."""
+    c = resolve({"preset": "before_deadband"}).controller
+    former = dict(slip_deadband_m_s=0.0, squeeze_start_min_n=0.0, slip_deadband_in_probe=True)
+    assert c == dataclasses.replace(ControllerConfig(), **former)
+    assert all(getattr(ControllerConfig(), k) != v for k, v in former.items())  # the defaults did change
+    prev = resolve({"preset": "previous_defaults"}).controller
+    assert prev == dataclasses.replace(c, reference_is_total_normal=False, close_clearance_rad=None)
