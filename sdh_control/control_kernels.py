@@ -17,7 +17,7 @@ import math
 import numba
 import numpy as np
 
-from sdh_control.planar_kernels import JIT_OPTIONS, mat_vec, squeeze_line
+from sdh_control.planar_kernels import JIT_OPTIONS, MIN_SQUEEZE_SUM, mat_vec, squeeze_line
 
 __all__ = ["wrap_angle", "solve_block_diagonal", "finger_accelerations", "pose_control_accelerations", "grip_internal",
            "computed_torque_terms", "max_grip"]
@@ -119,7 +119,7 @@ def grip_internal(points, rotations, fn_n):
     :func:`~sdh_control.planar_kernels.squeeze_line`, its ``squeeze_sum``)."""
     f = np.empty(4)
     normal_sum = squeeze_line(points, rotations, f)
-    if normal_sum <= 1e-9:
+    if normal_sum <= MIN_SQUEEZE_SUM:
         if math.hypot(points[1, 0] - points[0, 0], points[1, 2] - points[0, 2]) < 1e-9:
             raise ValueError("contact points coincide: no squeeze direction")
         raise ValueError("contacts face away from each other: no squeeze possible")

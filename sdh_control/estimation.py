@@ -23,7 +23,7 @@ import numpy as np
 from sdh_control.grasp_kinematics import GraspKinematics
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel, PadPoint
-from sdh_control.planar_kernels import estimate_terms
+from sdh_control.planar_kernels import MIN_SQUEEZE_SUM, estimate_terms
 from sdh_control.planar_kernels import sphere_centre as _sphere_centre_kernel
 from sdh_control.validation import (
     require_finite,
@@ -128,7 +128,7 @@ class ObjectEstimator:
             model.finger_column_table, model.carriage_idx, meas.v,
             points, rotations, J, Jc, drifts, centre, G, Gp, pose, twist,
         )
-        if squeeze_sum <= 1e-9:
+        if squeeze_sum <= MIN_SQUEEZE_SUM:
             # contacts that face away from each other (noisy pads) admit no squeeze: no grasp
             return _ESTIMATE(False, _NAN3.copy(), _NAN3.copy(), math.nan, contacts, None)
         kin = _KINEMATICS(pair, centre, points, rotations, G, J, Jc, drifts)._seed(Gp, gqm)

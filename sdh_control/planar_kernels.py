@@ -45,6 +45,7 @@ __all__ = [
     "point_drifts",
     "sphere_centre",
     "squeeze_line",
+    "MIN_SQUEEZE_SUM",
     "estimate_terms",
 ]
 
@@ -248,12 +249,18 @@ def sphere_centre(points, normals):
     return 0.5 * (points[0] + points[1]), math.nan
 
 
+#: a squeeze line's normal sum at or below this: the contacts coincide or face away from each
+#: other, and no squeeze is possible (:func:`squeeze_line`; the estimate's validity and
+#: :func:`sdh_control.control_kernels.grip_internal` test the same)
+MIN_SQUEEZE_SUM = 1e-9
+
+
 @numba.njit(**JIT_OPTIONS)
 def squeeze_line(points, rotations, f):
     """The squeeze of eq. 4-22 before its scaling: writes into ``f`` the contact components
     (n1, t1, n2, t2) of both fingers pushing along the unit line from contact 1 to contact 2,
     and returns their normal sum; 0 when the contacts coincide (no line). A sum at or below
-    zero means the contacts face away from each other: no squeeze is possible."""
+    :data:`MIN_SQUEEZE_SUM` means no squeeze is possible."""
     dx = points[1, 0] - points[0, 0]
     dz = points[1, 2] - points[0, 2]
     norm = math.hypot(dx, dz)

@@ -228,8 +228,6 @@ def _check_finite(args: argparse.Namespace) -> None:
         v = getattr(args, name)
         if v is not None and not math.isfinite(v):
             raise InputError(f"--{name.replace('_', '-')} must be a finite number, got {v}")
-    if not 1 <= args.repeat <= MAX_REPEAT:
-        raise InputError(f"--repeat must be an integer from 1 to {MAX_REPEAT}, got {args.repeat}")
     if not 0 < args.fps <= MAX_FPS:
         raise InputError(f"--fps must be in (0, {MAX_FPS:g}], got {args.fps:g}")
     if args.json is not None and args.json != "-":
