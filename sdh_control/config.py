@@ -92,6 +92,15 @@ class ControllerConfig:
         0: from the felt force, the thesis'). Pads that report a light
         touch late (a frame's age, the taxels' response) see it decayed, and a ramp from that
         reference lets the contact go (docs/results.md, SENSOR).
+    slip_rolling_free: the slip the controller acts on is the sliding slip of eq. RS1
+        (:mod:`sdh_control.rolling`): the COP motion of the pads rolling on the item (the
+        fingers turn as the grip tightens or the item is moved; the item spins) is taken out.
+        False: the thesis' COP rate, which reads rolling as slip.
+    squeeze_reclose: while the squeeze has no valid grasp estimate (a finger's pads stopped
+        feeling the item: the light touch that ended the closing faded on a soft item), the
+        fingers close on as in the closing until both feel it again. False: the fingers only
+        carry their own weight until then, and the item is lost (measured on a 54 mm,
+        1171 N/m ball: lost 20 ms into the squeeze).
     memory_descent: with a product memory (:func:`sdh_control.memory.start_config`, eq. M1),
         the next pick's initial reference is this fraction of the reference the last pick's
         transport ended with [-] (below 1: each repeat probes lower; 1: the thesis' "final
@@ -131,6 +140,8 @@ class ControllerConfig:
     squeeze_start_min_n: float = 0.5
     slip_deadband_m_s: float = ESCParams.deadband_m_s
     slip_deadband_in_probe: bool = ESCParams.deadband_in_probe
+    slip_rolling_free: bool = True
+    squeeze_reclose: bool = True
 
     def __post_init__(self) -> None:
         for name, f in self.__dataclass_fields__.items():  # types first: "100" is no gain, "no" no flag

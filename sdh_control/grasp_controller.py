@@ -43,6 +43,7 @@ from sdh_control.extremum_seeking import ExtremumSeeking
 from sdh_control.measurement import Measurement
 from sdh_control.model import HandModel
 from sdh_control.pad_frames import PadSlipEstimator
+from sdh_control.rolling import RollingSlip
 from sdh_control.validation import (
     require_bool,
     require_finite,
@@ -124,6 +125,7 @@ class GraspController:
         self.mass = MassAdaptation(c.nominal.mass_kg, c.mass_rate)
         self.estimator = ObjectEstimator(model)
         self.slip = PadSlipEstimator(c.slip_filter_params)  # per frame: sdh_control.pad_frames
+        self.rolling = RollingSlip(model) if c.slip_rolling_free else None  # eq. RS1
         self._effort = model.limits.effort_nm
         self._fi = model.finger_idx
         self._q_ref: np.ndarray | None = None
@@ -148,6 +150,15 @@ class GraspController:
     # ------------------------------------------------------------------ slip
     def _slips(self, meas: Measurement) -> tuple[tuple[float, float], tuple[float, float]]:
         return self.slip._update(meas.time_s, meas.pads, meas.pad_time_s)  # a Measurement is checked
+
+    def _sliding(self, est: ObjectEstimate, raw: tuple[float, float], filt: tuple[float, float]
+                 ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """With ``slip_rolling_free``, the sliding slip of eq. RS1 (:mod:`sdh_control.rolling`)
+        in place of the COP rate, for the grasp's and the placing's ticks; else the COP rate."""
+        if self.rolling is None:
+            return raw, filt
+        sl = self.slip
+        return self.rolling.update(est, raw, filt, sl.stepped, sl.inv_dt, sl.alpha)
 
     # ------------------------------------------------------------------ close
     def close(self, meas: Measurement) -> tuple[ControlOutput, bool]:
@@ -223,6 +234,8 @@ class GraspController:
         self._secure_s = 0.0
         self._slip_sum_prev = 0.0
         self._fn_hw = math.inf
+        if self.rolling is not None:
+            self.rolling.reset()
         return True
 
     def _capture(self, est: ObjectEstimate, q: np.ndarray) -> None:
@@ -272,7 +285,12 @@ class GraspController:
         raw, filt = self._slips(meas)
         q = meas.q
         est = self.estimator.estimate(meas)
+        raw, filt = self._sliding(est, raw, filt)
         if not est.valid:
+            if mode is _SQUEEZE and self.config.squeeze_reclose:
+                # a light first touch on a soft item fades below the pads' threshold before
+                # the squeeze has built up: close on until both fingers feel it again
+                return self.close(meas)[0]
             tau = self.model.gravity(q)[self._fi]
             return _OUTPUT(tau, self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
         if mode is _LOAD and self._mode is not _LOAD:
@@ -387,6 +405,7 @@ class GraspController:
         raw, filt = self._slips(meas)
         q = meas.q
         est = self.estimator.estimate(meas)
+        raw, filt = self._sliding(est, raw, filt)
         fn_ref = float(fn_ref_n)
         if not est.valid:
             tau = self.model.gravity(q)[self._fi]

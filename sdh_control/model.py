@@ -211,6 +211,9 @@ class HandModel:
         self._q = pin.neutral(self.model)
         self._v = np.zeros(self.nv)
         self.update(self._q, self._v)
+        # the pads' u axes against their contact tangents (the normal turned +90 degrees in the
+        # (x, z) plane): -(v axis . y), the same at every q since every joint turns about y
+        self._pad_tangent_sign = {pad: -1.0 if self.placement(pad).rotation[1, 2] > 0.0 else 1.0 for pad in PAD_FRAMES}
 
     @property
     def data(self) -> pin.Data:
@@ -292,6 +295,13 @@ class HandModel:
         """World position [m] of a pad point (after :meth:`update`)."""
         require_type(point, PadPoint, "point")
         return self.placement(point.pad).act(point.local)
+
+    def pad_tangent_sign(self, pad: str) -> float:
+        """+1 where the pad's ``u`` axis is its contact tangent (the inward normal turned by +90
+        degrees in the (x, z) plane, the contact frames' second column), -1 where it is the
+        opposite; a property of the pad frame, the same for every ``q``."""
+        _require_pad(pad, "pad")
+        return self._pad_tangent_sign[pad]
 
     def pad_normal_world(self, pad: str) -> np.ndarray:
         """Inward pad normal (the pad frame's x axis) in the world (after :meth:`update`)."""

@@ -95,10 +95,16 @@ class PadSlipEstimator:
     params: the slip low-pass (cut-off, and the control rate used when frames come every tick).
     """
 
-    __slots__ = ("_fixed", "_frame", "_last_t", "_raw", "_filt", "age_s")
+    __slots__ = ("_fixed", "_frame", "_last_t", "_raw", "_filt", "age_s", "stepped", "inv_dt", "alpha",
+                 "_fixed_inv_dt", "_fixed_alpha", "_cutoff_hz")
 
     def __init__(self, params: SlipFilterParams) -> None:
         self._fixed = [SlipFilter(params) for _ in range(4)]
+        self._fixed_inv_dt, self._fixed_alpha, self._cutoff_hz = params.rate_hz, params.alpha, params.cutoff_hz
+        self.stepped = False
+        """Whether the last update took a new step (every tick without frames; a new frame)."""
+        self.inv_dt, self.alpha = self._fixed_inv_dt, self._fixed_alpha
+        """The last step's ``1 / dt`` [1/s] and low-pass factor (eq. RS1 filters its rolling rate alike)."""
         self._frame = [FrameSlipFilter(params.cutoff_hz) for _ in range(4)]
         self._last_t: float | None = None
         self._raw = (0.0, 0.0)
@@ -130,8 +136,13 @@ class PadSlipEstimator:
             r2, y2 = f2.update(p2.cop_m[0], p2.in_contact)
             r3, y3 = f3.update(p3.cop_m[0], p3.in_contact)
             self.age_s = 0.0
+            self.stepped = True
             return (r0 + r1, r2 + r3), (y0 + y1, y2 + y3)
-        if self._last_t is None or pad_time_s > self._last_t:
+        self.stepped = self._last_t is None or pad_time_s > self._last_t
+        if self.stepped:
+            if self._last_t is not None:
+                dt = pad_time_s - self._last_t
+                self.inv_dt, self.alpha = 1.0 / dt, -math.expm1(-2.0 * math.pi * self._cutoff_hz * dt)
             raw = [0.0] * 4
             filt = [0.0] * 4
             for i, pad in enumerate(pads):

@@ -137,6 +137,25 @@ def test_grasp_without_contact_gives_gravity_torques(hand):
     np.testing.assert_allclose(out.tau_nm, hand.gravity(Q_GRASP)[hand.finger_idx], atol=1e-12)
 
 
+
+@pytest.mark.parametrize("reclose", [True, False])
+def test_a_squeeze_that_lost_a_contact_closes_on(hand, reclose):
+    """``squeeze_reclose``: squeezing without a valid estimate (finger 2's touch faded), the
+    fingers close on exactly as ``close`` would (the untouched finger's proximal reference
+    advances by the closing speed, tau = g + Kp (q_ref - q)); off, only gravity."""
+    ctl = grasped(hand, squeeze_reclose=reclose)
+    out = ctl.grasp(meas(touch=(True, False)), PALM, SQUEEZE, ramp=0.1)
+    g = hand.gravity(Q_GRASP)[hand.finger_idx]
+    assert out.ct is None and math.isnan(out.fn_ref_n)
+    if not reclose:
+        np.testing.assert_allclose(out.tau_nm, g, atol=1e-12)
+        return
+    twin = grasped(hand)
+    ref, _ = twin.close(meas(touch=(True, False)))
+    np.testing.assert_allclose(out.tau_nm, ref.tau_nm, rtol=0, atol=1e-15)
+    assert out.tau_nm[2] - g[2] > 0.0 and out.tau_nm[3] - g[3] < 0.0  # finger 2 closes: proximal in, distal out
+    np.testing.assert_allclose(out.tau_nm[:2], g[:2], atol=1e-12)  # finger 1 touches and holds still
+
 # ---------------------------------------------------------------------------------- squeeze ramp
 
 

@@ -49,7 +49,8 @@ def test_the_thesis_preset_is_data():
         "scenario": {},
         "controller": {"gamma": 50.0, "kp": 100.0, "kd": 500.0, "mass_rate": 0.0, "mass_rate_load": 0.0,
                        "reference_is_total_normal": False, "close_clearance_rad": None,
-                       "slip_deadband_m_s": 0.0, "squeeze_start_min_n": 0.0, "slip_deadband_in_probe": True},
+                       "slip_deadband_m_s": 0.0, "squeeze_start_min_n": 0.0, "slip_deadband_in_probe": True,
+                       "slip_rolling_free": False, "squeeze_reclose": False},
         "sequence": {"load_phase": False, "place": False},
     }
     t = resolve({"thesis": True})
@@ -61,7 +62,7 @@ def test_the_thesis_preset_is_data():
     assert (e.controller.gamma, e.sequence.load_phase, e.controller.kp) == (70.0, True, 100.0)
     thesis_law = dict(gamma=50.0, mass_rate=0.0, mass_rate_load=0.0, reference_is_total_normal=False,
                       close_clearance_rad=None, slip_deadband_m_s=0.0, squeeze_start_min_n=0.0,
-                      slip_deadband_in_probe=True)
+                      slip_deadband_in_probe=True, slip_rolling_free=False, squeeze_reclose=False)
     assert dataclasses.replace(e.controller, **thesis_law) == dataclasses.replace(ControllerConfig(), **thesis_law)
     with pytest.raises(ValueError, match=r"unknown preset 'thesys' \(did you mean 'thesis'\?\)"):
         resolve({"preset": "thesys"})
@@ -173,10 +174,23 @@ def test_gentle_closing_parameters_are_flat_sweep_parameters():
 
 def test_the_before_deadband_preset_is_the_defaults_without_band_and_floor():
     """``before_deadband`` differs from the defaults in exactly the three fields of the second
-    change of 2026-12-18, set to their former values (so its runs keep their former run keys)."""
+    change of 2026-12-18 and the two of the third (eq. RS1, the squeeze's re-closing), set to
+    their former values (so its runs keep their former run keys)."""
     c = resolve({"preset": "before_deadband"}).controller
-    former = dict(slip_deadband_m_s=0.0, squeeze_start_min_n=0.0, slip_deadband_in_probe=True)
+    former = dict(slip_deadband_m_s=0.0, squeeze_start_min_n=0.0, slip_deadband_in_probe=True,
+                  slip_rolling_free=False, squeeze_reclose=False)
     assert c == dataclasses.replace(ControllerConfig(), **former)
     assert all(getattr(ControllerConfig(), k) != v for k, v in former.items())  # the defaults did change
     prev = resolve({"preset": "previous_defaults"}).controller
     assert prev == dataclasses.replace(c, reference_is_total_normal=False, close_clearance_rad=None)
+
+
+def test_presets_keep_their_run_keys_across_new_fields():
+    """A field added since leaves the key of a run that does not use it as it was (the stores
+    and the sensor-noise streams seeded from the key stay valid): the keys of the shipped
+    presets as measured on fc44982, before eq. RS1 and the squeeze's re-closing existed."""
+    before = {"thesis": "7f238349e44b036d", "previous_defaults": "2cc4719314cc6032",
+              "before_deadband": "d7483e57084ab351", "gated_probe": "1f8bf107317943b0"}
+    assert {name: run_key(resolve({"preset": name})) for name in before} == before
+    on = resolve({"preset": "thesis", "slip_rolling_free": True})
+    assert run_key(on) != before["thesis"]  # using the new field is another run

@@ -42,7 +42,7 @@ class ScriptedController:
     slip [m/s]; ``grasps`` says whether start_grasp succeeds."""
 
     def __init__(self, slip=lambda t: 0.0, grasps: bool = True) -> None:
-        self.config = SimpleNamespace(dt_s=DT)
+        self.config = SimpleNamespace(dt_s=DT, squeeze_reclose=True)
         self.slip, self.grasps = slip, grasps
         self.calls: list[tuple] = []
 
@@ -202,6 +202,20 @@ def test_loss_window(gap_s, lost):
     assert ticks[-1].output is not None and "lost contact" in ticks[-1].reason
     with pytest.raises(RuntimeError, match="ended"):
         seq.step(meas(times[-1] + DT))
+
+
+@pytest.mark.parametrize("reclose", [True, False])
+def test_a_touch_that_fades_in_the_squeeze_is_no_loss_with_reclosing(reclose):
+    """Finger 2 feels nothing for 50 ms (2.5 loss windows) early in the squeeze: with the
+    controller's ``squeeze_reclose`` the item still sits on the floor while the fingers close
+    on, and the pick goes on (DONE); without it that is a loss, as in any grasped phase."""
+    _, ticks, times = run(SequenceConfig(place=False))
+    t_sq = next(t for t, k in zip(times, ticks) if k.phase is Phase.SQUEEZE)
+    ctl = ScriptedController()
+    ctl.config.squeeze_reclose = reclose
+    gap = (t_sq + 0.05, t_sq + 0.1)
+    _, ticks, _ = run(SequenceConfig(place=False), ctl, touch=lambda t: (t >= 0.25, t >= 0.25 and not gap[0] <= t < gap[1]))
+    assert ticks[-1].status is (Status.DONE if reclose else Status.LOST)
 
 
 def test_no_loss_check_before_the_squeeze():

@@ -302,5 +302,9 @@ def run_key(config: ScenarioConfig) -> str:
     data = _canonical(config)
     if config.sensor.is_ideal:
         del data["sensor"]  # the key of the same run before the sensor model existed
+    if not config.controller.slip_rolling_free:
+        del data["controller"]["slip_rolling_free"]  # the same run's key before eq. RS1 existed
+    if not config.controller.squeeze_reclose:
+        del data["controller"]["squeeze_reclose"]  # and before the squeeze's re-closing
     text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -1,0 +1,172 @@
+"""The sliding slip (sdh_control.rolling, eq. RS1) against the true slide of a planar ball
+between two turning flat pads, computed from the material velocities of pad and ball."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sdh_control.estimation import ObjectEstimate
+from sdh_control.grasp_kinematics import GraspKinematics
+from sdh_control.model import PAD_FRAMES, HandModel, PadPoint
+from sdh_control.rolling import RollingSlip, sliding_slip
+
+PADS = ("f1_distal_pad", "f2_distal_pad")
+
+
+@pytest.fixture(scope="module")
+def hand() -> HandModel:
+    return HandModel()
+
+
+def _perp(a: np.ndarray) -> np.ndarray:
+    """(x, z) turned by +90 degrees, from x toward z."""
+    return np.array([-a[1], a[0]])
+
+
+def _scene(t: float, p: dict) -> dict:
+    """Two flat pads (origin o_i, normal angle alpha_i) and a ball (centre c, spin angle
+    theta) at time t; the contact is the foot of the perpendicular from c on each pad."""
+    c = p["c0"] + p["c_dot"] * t
+    out = {"c": c, "theta": p["omega"] * t, "pads": []}
+    for i in range(2):
+        alpha = p["alpha0"][i] + p["Omega"][i] * t
+        o = p["o0"][i] + p["o_dot"][i] * t
+        n = np.array([math.cos(alpha), math.sin(alpha)])  # inward normal: pad -> ball
+        rho = float((c - o) @ n)
+        contact = c - rho * n
+        out["pads"].append({"alpha": alpha, "o": o, "n": n, "rho": rho, "p": contact})
+    return out
+
+
+def _true_slide(t: float, p: dict) -> np.ndarray:
+    """Pad material velocity minus ball material velocity at each contact, along t_i = J n_i."""
+    s = _scene(t, p)
+    out = np.empty(2)
+    for i, pad in enumerate(s["pads"]):
+        v_pad = p["o_dot"][i] + p["Omega"][i] * _perp(pad["p"] - pad["o"])
+        v_ball = p["c_dot"] + p["omega"] * _perp(pad["p"] - s["c"])
+        out[i] = (v_pad - v_ball) @ _perp(pad["n"])
+    return out
+
+
+def _estimate(s: dict) -> ObjectEstimate:
+    points = np.zeros((2, 3))
+    rot = np.zeros((2, 3, 3))
+    for i, pad in enumerate(s["pads"]):
+        points[i, [0, 2]] = pad["p"]
+        rot[i, 0, 0], rot[i, 2, 0] = pad["n"]
+        rot[i, 0, 1], rot[i, 2, 1] = _perp(pad["n"])
+        rot[i, 1, 2] = -1.0
+    centre = np.array([s["c"][0], 0.0, s["c"][1]])
+    z = np.zeros
+    kin = GraspKinematics((PadPoint(PADS[0], 0.0), PadPoint(PADS[1], 0.0)), centre, points, rot, z((3, 4)), z((4, 4)),
+                          z((4, 2)), z((2, 3)))
+    return ObjectEstimate(True, np.array([centre[0], centre[2], 0.0]), z(3), math.nan, kin.contacts, kin)
+
+
+def _cop_u(s: dict, hand: HandModel) -> np.ndarray:
+    """Each COP along its pad's u axis (from the pad origin): s_i (p_i - o_i) . t_i."""
+    return np.array([hand.pad_tangent_sign(PADS[i]) * (pad["p"] - pad["o"]) @ _perp(pad["n"])
+                     for i, pad in enumerate(s["pads"])])
+
+
+def _run(p: dict, hand: HandModel, dt: float = 5e-4, n: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """The rolling filter fed by finite differences of the COP (no low-pass: alpha 1);
+    returns its last sliding slip and the expected one, -s_i (P sigma)_i at mid-step."""
+    roll = RollingSlip(hand)
+    u_prev = None
+    out = (0.0, 0.0)
+    for k in range(n + 1):
+        s = _scene(k * dt, p)
+        u = _cop_u(s, hand)
+        eta = (0.0, 0.0) if u_prev is None else tuple((u - u_prev) / dt)
+        out = roll.update(_estimate(s), eta, eta, True, 1.0 / dt, 1.0)[1]
+        u_prev = u
+    t_mid = (n - 0.5) * dt
+    sigma = _true_slide(t_mid, p)
+    rho = np.array([pad["rho"] for pad in _scene(t_mid, p)["pads"]])
+    proj = sigma - rho * (rho @ sigma) / (rho @ rho)
+    sign = np.array([hand.pad_tangent_sign(pad) for pad in PADS])
+    return np.array(out), -sign * proj
+
+
+def _grasp(**kw) -> dict:
+    """A ball of 50 mm between a pad on its left (normal +x) and one on its right (-x)."""
+    p = {"c0": np.array([0.0, -0.2]), "c_dot": np.zeros(2), "omega": 0.0,
+         "alpha0": [0.0, math.pi], "Omega": [0.0, 0.0],
+         "o0": [np.array([-0.05, -0.18]), np.array([0.05, -0.22])], "o_dot": [np.zeros(2), np.zeros(2)]}
+    p.update(kw)
+    return p
+
+
+def test_pad_tangent_sign_is_a_property_of_the_pad(hand) -> None:
+    """The sign between each pad's u axis and its contact tangent is the same at any q
+    (every joint turns about y), and the two fingers' pads are mirrored (-1 and +1)."""
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        hand.update(hand.configuration((0.0, 0.2), rng.uniform(-0.8, 0.8, 4)))
+        for pad in PAD_FRAMES:
+            r = hand.placement(pad).rotation
+            tangent = np.array([-r[2, 0], 0.0, r[0, 0]])
+            assert hand.pad_tangent_sign(pad) == pytest.approx(float(r[:, 1] @ tangent), abs=1e-12)
+    assert [hand.pad_tangent_sign(p) for p in PADS] == [-1.0, 1.0]
+
+
+def test_pads_rolling_on_a_still_ball_are_no_slide(hand) -> None:
+    """Both pads roll round a still, non-spinning ball (each turns about the ball's centre
+    and moves its origin so that its material point at the contact stays still): the COPs
+    move at rho Omega (25 mm/s here), the sliding slip is below 1e-9 m/s."""
+    Om = (0.5, -0.5)
+    p = _grasp(Omega=list(Om))
+    # the pad origin moves so that the pad's material point at the contact has zero velocity
+    for i in range(2):
+        s = _scene(0.0, p)
+        r = s["pads"][i]["p"] - s["pads"][i]["o"]
+        p["o_dot"][i] = -Om[i] * _perp(r)
+    out, expected = _run(p, hand, n=1)
+    np.testing.assert_allclose(expected, 0.0, atol=1e-12)
+    np.testing.assert_allclose(out, 0.0, atol=1e-6)  # first-order difference over 0.5 ms of a turn
+    u0 = _cop_u(_scene(0.0, p), hand)
+    u1 = _cop_u(_scene(5e-4, p), hand)
+    assert np.abs((u1 - u0) / 5e-4).min() == pytest.approx(0.025, rel=1e-3)  # what eta alone reads
+
+
+def test_a_spinning_ball_between_still_pads_is_no_slide(hand) -> None:
+    """A ball spinning in place between still pads: the COPs do not move in this geometry,
+    and the material velocities differ by omega rho on each pad in opposite senses, which
+    the spin elimination removes: sliding slip 0."""
+    out, expected = _run(_grasp(omega=2.0), hand)
+    np.testing.assert_allclose(expected, 0.0, atol=1e-12)
+    np.testing.assert_allclose(out, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_sliding_slip_matches_the_true_slide(hand, seed) -> None:
+    """Random pad turns, pad motions, ball motion and spin: the sliding slip equals the true
+    slide's spin-free part (-s_i (P sigma)_i) to 2e-4 m/s (first-order differences over
+    0.5 ms of motions of up to ~0.1 m/s)."""
+    rng = np.random.default_rng(seed)
+    p = _grasp(c_dot=rng.normal(size=2) * 0.05, omega=rng.normal() * 2.0, Omega=list(rng.normal(size=2) * 0.5),
+               o_dot=[rng.normal(size=2) * 0.05, rng.normal(size=2) * 0.05],
+               alpha0=[rng.normal() * 0.2, math.pi + rng.normal() * 0.2])
+    out, expected = _run(p, hand)
+    assert np.abs(expected).max() > 1e-3  # a real slide
+    np.testing.assert_allclose(out, expected, atol=2e-4)
+
+
+def test_a_slide_on_one_pad_shows_as_half_on_each() -> None:
+    """A slide of 10 mm/s on pad 1 alone, the pads still: the sum of the magnitudes the
+    seeking uses stays 10 mm/s, shared half and half; a common slide is kept whole."""
+    one = sliding_slip((0.01, 0.0), (0.0, 0.0), (0.05, 0.05), (-1.0, 1.0))
+    assert one == pytest.approx((0.005, 0.005), abs=1e-15)
+    assert abs(one[0]) + abs(one[1]) == pytest.approx(0.01, abs=1e-15)
+    both = sliding_slip((0.01, 0.01), (0.0, 0.0), (0.05, 0.05), (-1.0, 1.0))  # both COPs down the u axes
+    assert both == pytest.approx((0.01, 0.01), abs=1e-15)
+
+
+def test_without_a_valid_estimate_the_cop_slip_passes_unchanged(hand) -> None:
+    est = ObjectEstimate(False, np.full(3, np.nan), np.full(3, np.nan), math.nan, (None, None), None)
+    assert RollingSlip(hand).update(est, (0.1, 0.2), (0.3, 0.4), True, 2000.0, 0.5) == ((0.1, 0.2), (0.3, 0.4))
