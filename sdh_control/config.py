@@ -28,9 +28,12 @@ class ControllerConfig:
     ----------
     kp, kd: computed-torque gains [1/s^2], [1/s] (thesis inventory choice 100 / 500).
     gamma: extremum-seeking gain [N/m] in the move mode.
-    fn_init_n: initial reference gripping force [N] (2.45: the nominal item's static minimum).
+    fn_init_n: initial reference gripping force [N] (``ESCParams.fn_init_n``, 0.5 since the
+        third change of 2026-12-18; the thesis' 2.45, the nominal item's static minimum).
     constant_force_n: if set, no high level: the reference stays at this value [N].
-    gamma_load: extremum-seeking gain while probing in the load mode [N/m].
+    gamma_load: extremum-seeking gain while probing in the load mode [N/m] (800 since the third
+        change of 2026-12-18: from 0.5 N the probe must reach a 1 kg item's force within the
+        slide the pads allow; 150 before).
     mass_rate, mass_rate_load: gains of the online mass estimate [kg/(m s)] (0: off).
     slip_on_m_s, slip_off_m_s: filtered slip that starts / ends a slip event [m/s].
     slip_cutoff_hz: slip low-pass cut-off [Hz] (thesis 250); rate_hz: control rate [Hz].
@@ -47,14 +50,16 @@ class ControllerConfig:
     slip_gate_rising: the slip raises the reference only while the summed filtered slip
         ``|eta_1,f| + |eta_2,f|`` is not falling: once it falls the pads are catching the
         item up, the grip already suffices, and raising it further during the catch-up
-        would only overshoot.
+        would only overshoot. True since the third change of 2026-12-18 (False: the thesis').
     slip_gate_signed: only a finger's slip in the sliding sense (positive filtered slip: the
         item sliding down the pads) raises the reference; a pad that rolls on an item that
         sinks because the mass estimate is short moves its COP the other way.
     feedforward_margin: if set, the anticipatory feed-forward of the move mode (eq. RF2 of
         :meth:`~sdh_control.grasp_controller.GraspController.grasp`): the reference found by
         the lift-off's probe, scaled by the known path's load ratio ``|g + a_z(t)| / g`` and by
-        this margin [-]; None: off.
+        this margin [-]; 1.1 since the third change of 2026-12-18 (with the 0.5 N start, the
+        reference the probe found at lift-off is the item's own; 1.0 loses the pendulum);
+        None: off (the thesis').
     leak_per_s: rate of the reference's leak (eq. RF3,
         :meth:`~sdh_control.extremum_seeking.ExtremumSeeking.relax`) once no slip event has
         been seen for ``secure_s`` [1/s]; toward ``fn_init_n`` while lifting and toward the
@@ -85,7 +90,8 @@ class ControllerConfig:
         creeps by a few mm/s as the load shifts on the soft contact, and a hanging load's swing
         moves it back and forth; neither is the item sliding away.
     slip_deadband_in_probe: the dead band applies also while the load phase's lift-off probes
-        (with ``gamma_load``); False (the default): only at the move gain ``gamma`` (the
+        (with ``gamma_load``); True (the default since the third change of 2026-12-18,
+        ``ESCParams.deadband_in_probe``); False: only at the move gain ``gamma`` (the
         transport, the hold, the pause after the lift).
     squeeze_start_min_n: the squeeze's ramp starts from the force the pads feel when the grasp
         is captured, but not below this [N] (default 0.5 since the second change of 2026-12-18;
@@ -101,6 +107,12 @@ class ControllerConfig:
         fingers close on as in the closing until both feel it again. False: the fingers only
         carry their own weight until then, and the item is lost (measured on a 54 mm,
         1171 N/m ball: lost 20 ms into the squeeze).
+    load_descent_gate: in the load mode, while the palm's set-point moves down (a tug's way
+        back), neither the seeking nor the mass estimate is updated: the palm pushes the item
+        onto the floor it came from, and the floor, not a short grip, slides it up the pads and
+        above its desired height (measured on the nominal ball: the way back of the first tug
+        raised the reference from 3.75 to 4.62 N and lowered the mass estimate by 0.03 kg).
+        False: every tick counts.
     memory_descent: with a product memory (:func:`sdh_control.memory.start_config`, eq. M1),
         the next pick's initial reference is this fraction of the reference the last pick's
         transport ended with [-] (below 1: each repeat probes lower; 1: the thesis' "final
@@ -112,7 +124,7 @@ class ControllerConfig:
     gamma: float = ESCParams.gamma_n_per_m
     fn_init_n: float = ESCParams.fn_init_n
     constant_force_n: float | None = None
-    gamma_load: float = 150.0
+    gamma_load: float = 800.0
     mass_rate: float = 100.0
     mass_rate_load: float = 150.0
     slip_on_m_s: float = 0.005
@@ -123,9 +135,9 @@ class ControllerConfig:
     compensate_finger_squeeze: bool = True
     reference_is_total_normal: bool = True
     slip_gate_drop_m: float | None = None
-    slip_gate_rising: bool = False
+    slip_gate_rising: bool = True
     slip_gate_signed: bool = False
-    feedforward_margin: float | None = None
+    feedforward_margin: float | None = 1.1
     leak_per_s: float = 0.0
     secure_s: float = 0.1
     close_speed_rad_s: float = 0.6
@@ -142,6 +154,7 @@ class ControllerConfig:
     slip_deadband_in_probe: bool = ESCParams.deadband_in_probe
     slip_rolling_free: bool = True
     squeeze_reclose: bool = True
+    load_descent_gate: bool = True
 
     def __post_init__(self) -> None:
         for name, f in self.__dataclass_fields__.items():  # types first: "100" is no gain, "no" no flag

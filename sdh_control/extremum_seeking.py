@@ -4,8 +4,8 @@ excitation planner (thesis 6-4).
 ``f_n,ref_dot = gamma (|eta_1,f| + |eta_2,f|)``: in the thesis' law the reference gripping force
 only grows, at a rate proportional to the filtered slip of both fingers (:meth:`ExtremumSeeking.relax`,
 eq. RF3, opt-in, lets it come down while the grasp is secure). It starts from a configurable
-initial reference (default 2.45 N, the nominal item's static minimum, since the item is
-unknown) and is clamped only by the hardware: the largest force the finger torque limits
+initial reference (default 0.5 N since the third change of 2026-12-18, light enough for the
+lightest items; the thesis' 2.45 N, the nominal item's static minimum, crushes them) and is clamped only by the hardware: the largest force the finger torque limits
 allow at the current grasp. ``f_n,max`` (the 50 % human margin) is for evaluation only.
 """
 
@@ -29,21 +29,25 @@ class ESCParams:
     gamma_n_per_m: adaptation gain [N/m] (slip in m/s -> force rate in N/s); thesis 10..90,
         best 50 on the nominal ball (its setting: the ``thesis`` preset of ``sim``); 70 here,
         the default controller's (with the load phase and the mass estimate).
-    fn_init_n: initial reference [N] (2.45: m_nom g / mu_nom of the nominal ball).
+    fn_init_n: initial reference [N] (0.5 since the third change of 2026-12-18: below every
+        item's f_n,max, the 0.05 kg ball's 1.15 N included; the lift-off's probe finds the rest;
+        the thesis' 2.45 N = m_nom g / mu_nom of the nominal ball is the ``thesis`` preset's).
     deadband_m_s: the slip dead band ``eta_0`` of eq. RF4 [m/s]: a finger's filtered slip
         raises the reference only by what it exceeds this (0: the thesis' law). 6 mm/s, the
         default since the second change of 2026-12-18 (docs/results.md, "The dead band and the
         squeeze floor as defaults"): the COP creep of a load settling on the soft contact and
         a hanging load's swing stay below it, a slide does not.
     deadband_in_probe: the band applies also to a step with a probing gain (``gamma`` given to
-        :meth:`ExtremumSeeking.update`, the load phase's lift-off); False (the default): only at
-        the own gain, so the lift-off's probe still feels every slip.
+        :meth:`ExtremumSeeking.update`, the load phase's lift-off); True since the third change
+        of 2026-12-18 (with the sliding slip of eq. RS1 the probe's slides are tens of mm/s,
+        and below the band only the soft contact's creep is left); False: the probe feels every
+        slip.
     """
 
     gamma_n_per_m: float = 70.0
-    fn_init_n: float = 2.45
+    fn_init_n: float = 0.5
     deadband_m_s: float = 0.006
-    deadband_in_probe: bool = False
+    deadband_in_probe: bool = True
 
     def __post_init__(self) -> None:
         require_nonnegative(self.gamma_n_per_m, "gamma_n_per_m")

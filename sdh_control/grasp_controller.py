@@ -323,7 +323,10 @@ class GraspController:
                 self._capture(est, q)
         pose = est.pose if external_position is None else np.array([external_position[0], external_position[1], est.pose[2]])
         res = self._computed_torque(meas, est, pose, palm_setpoint, fn_ref)
-        if mode is not _SQUEEZE:
+        # lowering in the load mode (a tug's way back) the palm pushes the item onto the floor it
+        # came from: the floor, not the grip, moves it along the pads and off its desired height
+        pushed = c.load_descent_gate and mode is _LOAD and palm_setpoint[1][1] < 0.0
+        if mode is not _SQUEEZE and not pushed:
             if c.constant_force_n is None:
                 gamma = c.gamma_load if (mode is _LOAD and probing) else None
                 slip_sum = abs(e1) + abs(e2)

@@ -28,7 +28,9 @@ class SequenceConfig:
         item straight up and back (one cycle of the excitation pattern: zero net motion; peak
         acceleration [m/s^2], period [s]) while probing, and again as long as the pads slid
         more than ``load_tug_slip_m`` [m] along the item during the last tug (it did not
-        follow), at most ``load_tugs`` times. The pads slide back on the way down, so the
+        follow), at most ``load_tugs`` times (2 mm since the third change of 2026-12-18: the
+        sliding slip of eq. RS1 no longer counts the pads' rolling, which made up much of the
+        4 mm before). The pads slide back on the way down, so the
         probing adaptation stays on the pads. 0 switches it off. Measured (docs/results.md):
         without tugs the 1 kg ball is lost at lift-off; with them every ball is held.
     excite: shake before transport (thesis 6-4).
@@ -91,7 +93,7 @@ class SequenceConfig:
     load_tugs: int = 6
     load_tug_accel_m_s2: float = 1.5
     load_tug_period_s: float = 0.4
-    load_tug_slip_m: float = 0.004
+    load_tug_slip_m: float = 0.002
     excite: bool = False
     hold_s: float = 0.5
     loss_window_s: float = 0.02

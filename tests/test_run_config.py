@@ -14,6 +14,7 @@ import sim.pick as pick
 from sdh_control.computed_torque import CTGains
 from sdh_control.config import ControllerConfig
 from sdh_control.extremum_seeking import ESCParams
+from sdh_control.sequence_config import SequenceConfig
 from sdh_control.tactile import SlipFilterParams
 from sim.config.run_config import (
     PARAMETERS,
@@ -34,12 +35,12 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 def test_one_default_per_parameter():
     c = ControllerConfig()
-    assert (c.gamma, c.fn_init_n) == (ESCParams().gamma_n_per_m, ESCParams().fn_init_n) == (70.0, 2.45)
+    assert (c.gamma, c.fn_init_n) == (ESCParams().gamma_n_per_m, ESCParams().fn_init_n) == (70.0, 0.5)
     assert (c.kp, c.kd) == (CTGains().kp, CTGains().kd) == (100.0, 500.0)
     assert (c.slip_cutoff_hz, c.rate_hz) == (SlipFilterParams().cutoff_hz, SlipFilterParams().rate_hz)
     assert ScenarioConfig.dt_s == 1.0 / c.rate_hz == 0.0005
     # the controller's parts are built from its flat fields, once
-    assert c.esc_params == ESCParams(70.0, 2.45) and c.slip_filter_params == SlipFilterParams(250.0, 2000.0)
+    assert c.esc_params == ESCParams(70.0, 0.5) and c.slip_filter_params == SlipFilterParams(250.0, 2000.0)
     assert c.ct_gains is c.ct_gains
 
 
@@ -50,8 +51,9 @@ def test_the_thesis_preset_is_data():
         "controller": {"gamma": 50.0, "kp": 100.0, "kd": 500.0, "mass_rate": 0.0, "mass_rate_load": 0.0,
                        "reference_is_total_normal": False, "close_clearance_rad": None,
                        "slip_deadband_m_s": 0.0, "squeeze_start_min_n": 0.0, "slip_deadband_in_probe": True,
-                       "slip_rolling_free": False, "squeeze_reclose": False},
-        "sequence": {"load_phase": False, "place": False},
+                       "slip_rolling_free": False, "squeeze_reclose": False, "load_descent_gate": False,
+                       "fn_init_n": 2.45, "gamma_load": 150.0, "slip_gate_rising": False, "feedforward_margin": None},
+        "sequence": {"load_phase": False, "place": False, "load_tug_slip_m": 0.004},
     }
     t = resolve({"thesis": True})
     assert resolve({"preset": "thesis"}) == t
@@ -62,7 +64,8 @@ def test_the_thesis_preset_is_data():
     assert (e.controller.gamma, e.sequence.load_phase, e.controller.kp) == (70.0, True, 100.0)
     thesis_law = dict(gamma=50.0, mass_rate=0.0, mass_rate_load=0.0, reference_is_total_normal=False,
                       close_clearance_rad=None, slip_deadband_m_s=0.0, squeeze_start_min_n=0.0,
-                      slip_deadband_in_probe=True, slip_rolling_free=False, squeeze_reclose=False)
+                      slip_deadband_in_probe=True, slip_rolling_free=False, squeeze_reclose=False, load_descent_gate=False,
+                      fn_init_n=2.45, gamma_load=150.0, slip_gate_rising=False, feedforward_margin=None)
     assert dataclasses.replace(e.controller, **thesis_law) == dataclasses.replace(ControllerConfig(), **thesis_law)
     with pytest.raises(ValueError, match=r"unknown preset 'thesys' \(did you mean 'thesis'\?\)"):
         resolve({"preset": "thesys"})
@@ -172,25 +175,32 @@ def test_gentle_closing_parameters_are_flat_sweep_parameters():
         resolve({"close_clearance_rad": 0.25, "close_slow_rad_s": 1.0})  # above close_speed_rad_s
 
 
-def test_the_before_deadband_preset_is_the_defaults_without_band_and_floor():
-    """``before_deadband`` differs from the defaults in exactly the three fields of the second
-    change of 2026-12-18 and the two of the third (eq. RS1, the squeeze's re-closing), set to
-    their former values (so its runs keep their former run keys)."""
-    c = resolve({"preset": "before_deadband"}).controller
-    former = dict(slip_deadband_m_s=0.0, squeeze_start_min_n=0.0, slip_deadband_in_probe=True,
-                  slip_rolling_free=False, squeeze_reclose=False)
-    assert c == dataclasses.replace(ControllerConfig(), **former)
-    assert all(getattr(ControllerConfig(), k) != v for k, v in former.items())  # the defaults did change
+def test_the_former_defaults_presets_are_the_defaults_with_former_values():
+    """``before_rolling`` differs from the defaults in exactly the eight controller fields and
+    the one sequence field of the third change of 2026-12-18, set to their former values;
+    ``before_deadband`` from it in the three fields of the second change; ``previous_defaults``
+    from that in the two of the first (each keeps its former run keys)."""
+    r = resolve({"preset": "before_rolling"})
+    third = dict(slip_rolling_free=False, squeeze_reclose=False, load_descent_gate=False, fn_init_n=2.45,
+                 gamma_load=150.0, slip_deadband_in_probe=False, slip_gate_rising=False, feedforward_margin=None)
+    assert r.controller == dataclasses.replace(ControllerConfig(), **third)
+    assert all(getattr(ControllerConfig(), k) != v for k, v in third.items())  # the defaults did change
+    assert r.sequence.load_tug_slip_m == 0.004 and SequenceConfig().load_tug_slip_m == 0.002
+    assert dataclasses.replace(r.sequence, load_tug_slip_m=0.002) == SequenceConfig()
+    c = resolve({"preset": "before_deadband"})
+    second = dict(slip_deadband_m_s=0.0, squeeze_start_min_n=0.0, slip_deadband_in_probe=True)
+    assert c.controller == dataclasses.replace(r.controller, **second) and c.sequence == r.sequence
     prev = resolve({"preset": "previous_defaults"}).controller
-    assert prev == dataclasses.replace(c, reference_is_total_normal=False, close_clearance_rad=None)
+    assert prev == dataclasses.replace(c.controller, reference_is_total_normal=False, close_clearance_rad=None)
 
 
 def test_presets_keep_their_run_keys_across_new_fields():
     """A field added since leaves the key of a run that does not use it as it was (the stores
     and the sensor-noise streams seeded from the key stay valid): the keys of the shipped
-    presets as measured on fc44982, before eq. RS1 and the squeeze's re-closing existed."""
+    presets as measured on fc44982, before the third change's three flags existed."""
     before = {"thesis": "7f238349e44b036d", "previous_defaults": "2cc4719314cc6032",
-              "before_deadband": "d7483e57084ab351", "gated_probe": "1f8bf107317943b0"}
+              "before_deadband": "d7483e57084ab351", "gated_probe": "1f8bf107317943b0",
+              "before_rolling": "7f8c16d069ba3837"}  # (fc44982's defaults)
     assert {name: run_key(resolve({"preset": name})) for name in before} == before
     on = resolve({"preset": "thesis", "slip_rolling_free": True})
     assert run_key(on) != before["thesis"]  # using the new field is another run

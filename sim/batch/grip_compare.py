@@ -6,8 +6,9 @@ Controllers (:data:`CONTROLLERS`): the constant references f_n,min,stat and f_n,
 true item (baselines that know the item's mass and friction, eq. 4-12 and 4-13), the thesis'
 extremum seeking (the ``thesis`` preset, with the load phase and placing of our pick so that
 every row runs the same pick), the previous defaults (the ``previous_defaults`` preset: the
-squeeze-only reference and the constant-speed closing), the defaults before the slip dead band
-and the squeeze floor (the ``before_deadband`` preset), our defaults, our defaults with the
+squeeze-only reference and the constant-speed closing), the defaults before the sliding slip
+and the 0.5 N start (the ``before_rolling`` preset: those of the second change of 2026-12-18;
+the row of the ``before_deadband`` preset, one change earlier, is in docs/results.md), our defaults, our defaults with the
 product memory (the second of two picks, eq. M1), and the ``gated_probe`` research preset; and
 the oracle's own pick.
 
@@ -43,7 +44,7 @@ CONTROLLERS: dict[str, Callable[[ForceBounds], dict[str, Any]]] = {
     "constant f_n,min,kin": lambda b: {"constant_force_n": b.fn_min_kinetic_n},
     "thesis ESC": lambda b: {"thesis": True, "load_phase": True, "place": True},
     "previous defaults": lambda b: {"preset": "previous_defaults"},
-    "defaults before the dead band": lambda b: {"preset": "before_deadband"},
+    "defaults before the sliding slip": lambda b: {"preset": "before_rolling"},
     "defaults": lambda b: {},
     "defaults with memory": lambda b: {MEMORY_PICKS: 2},
     "gated_probe preset": lambda b: {"preset": "gated_probe"},
@@ -149,7 +150,7 @@ def grip_table(rows: Sequence[Mapping[str, Any]]) -> str:
 
 
 #: the controllers of the random-ball check (no per-item baselines: they would know the item)
-RANDOM_CONTROLLERS = {k: CONTROLLERS[k] for k in ("thesis ESC", "previous defaults", "defaults before the dead band",
+RANDOM_CONTROLLERS = {k: CONTROLLERS[k] for k in ("thesis ESC", "previous defaults", "defaults before the sliding slip",
                                                   "defaults", "defaults with memory", "gated_probe preset")}
 
 

@@ -296,15 +296,19 @@ def _canonical(value: Any) -> Any:
     return value
 
 
+#: controller flags added after runs were stored (eq. RS1, the squeeze's re-closing, the load's
+#: descent gate, all of 2026-12-18's third change): off, they leave the run key as it was
+_ADDED_FLAGS = ("slip_rolling_free", "squeeze_reclose", "load_descent_gate")
+
+
 def run_key(config: ScenarioConfig) -> str:
     """16 hex digits of the SHA-256 of the canonical JSON of the full configuration (defaults
     and product data included, so a changed default or product never matches an old run)."""
     data = _canonical(config)
     if config.sensor.is_ideal:
         del data["sensor"]  # the key of the same run before the sensor model existed
-    if not config.controller.slip_rolling_free:
-        del data["controller"]["slip_rolling_free"]  # the same run's key before eq. RS1 existed
-    if not config.controller.squeeze_reclose:
-        del data["controller"]["squeeze_reclose"]  # and before the squeeze's re-closing
+    for name in _ADDED_FLAGS:  # a run that leaves a flag added since off has the key it had before
+        if not getattr(config.controller, name):
+            del data["controller"][name]
     text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
