@@ -33,6 +33,7 @@ from sdh_control.measurement import Measurement
 from sdh_control.model import FINGER_JOINTS, PAD_FRAMES, HandModel, JointLimits, PadPoint
 from sdh_control.pick_path import PickAndPlacePath, Shake
 from sdh_control.profiles import TrapezoidProfile
+from sdh_control.rolling import RollingSlip, sliding_slip
 from sdh_control.sequence_config import SequenceConfig
 from sdh_control.sequencer import PHASES, Phase, PickSequence, SequenceTick, Status
 from sdh_control.tactile import (
@@ -79,6 +80,8 @@ __all__ = [
     "PickAndPlacePath",
     "Shake",
     "SlipFilter",
+    "RollingSlip",
+    "sliding_slip",
     "SlipFilterParams",
     "TrapezoidProfile",
     "plan_excitation",

@@ -20,24 +20,25 @@ pick sequencer, :class:`sdh_control.sequencer.PickSequence`), one :class:`Contro
 - ``OPEN`` (:meth:`open`): joint-space opening, the closing run outwards.
 
 Per tick in the grasp modes: slip filters on each pad's COP -> object estimate (pads and
-joints) -> slip events (re-capture the desired pose when one ends) -> computed torque with the
+joints) -> the sliding slip (eq. RS1, :mod:`sdh_control.rolling`: the pads' rolling taken
+out; without a valid estimate in the squeeze, the fingers close on) -> slip events (re-capture the desired pose when one ends) -> computed torque with the
 mass estimate -> extremum seeking clamped by the torque limits (opt-in: its slip gated on the
 item's height, a rising slip and the sliding sense; the reference at least the path's
-feed-forward, eq. RF2; its leak when secure, eq. RF3) -> mass estimate update. With
+feed-forward, eq. RF2; its leak when secure, eq. RF3; none of it while a tug's way back
+pushes the item onto the floor) -> mass estimate update. With
 ``reference_is_total_normal`` the reference is the pads' total normal force (eq. RF1).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from enum import Enum
 
 import numpy as np
 
 from sdh_control.closing import gentle_close_speed
 from sdh_control.computed_torque import ComputedTorque, CTResult, _max_grip_force
 from sdh_control.config import ControllerConfig
+from sdh_control.control_output import _OUTPUT, GRASP_MODES, ControlOutput, ControllerMode
 from sdh_control.estimation import MassAdaptation, ObjectEstimate, ObjectEstimator
 from sdh_control.extremum_seeking import ExtremumSeeking
 from sdh_control.measurement import Measurement
@@ -52,57 +53,13 @@ from sdh_control.validation import (
     require_positive,
     require_setpoint,
     require_type,
-    unchecked_constructor,
 )
 
 __all__ = ["ControlOutput", "ControllerMode", "GraspController", "GRASP_MODES"]
 
-
-class ControllerMode(Enum):
-    """What the controller does this tick (the caller, usually the pick sequencer, chooses)."""
-
-    HOLD_OPEN = "hold_open"
-    CLOSE = "close"
-    SQUEEZE = "squeeze"
-    LOAD = "load"
-    MOVE = "move"
-    PLACE = "place"
-    OPEN = "open"
-
-
-#: the modes of :meth:`GraspController.grasp` (computed torque on the object pose)
-GRASP_MODES = (ControllerMode.SQUEEZE, ControllerMode.LOAD, ControllerMode.MOVE)
 _SQUEEZE, _LOAD, _MOVE = GRASP_MODES
 
 
-@dataclass(frozen=True)
-class ControlOutput:
-    """One tick of the controller.
-
-    Attributes
-    ----------
-    tau_nm: finger torques [N m] (4,).
-    fn_ref_n: reference gripping force [N] (NaN while closing).
-    slip_raw, slip_filtered: per finger, the sum of its pads' COP rates [m/s] (2,) each.
-    mass_kg: the current mass estimate [kg].
-    estimate: the object estimate (None while closing).
-    ct: the computed-torque result (None while closing or without contact).
-    gqm: grasp isotropy Q2 of the current grasp (NaN without one).
-    slipping: a slip event is in progress.
-    """
-
-    tau_nm: np.ndarray
-    fn_ref_n: float
-    slip_raw: tuple[float, float]
-    slip_filtered: tuple[float, float]
-    mass_kg: float
-    estimate: ObjectEstimate | None
-    ct: CTResult | None
-    gqm: float
-    slipping: bool
-
-
-_OUTPUT = unchecked_constructor(ControlOutput)  # every tick's output, from the controller's own values
 
 
 class GraspController:
@@ -151,14 +108,10 @@ class GraspController:
     def _slips(self, meas: Measurement) -> tuple[tuple[float, float], tuple[float, float]]:
         return self.slip._update(meas.time_s, meas.pads, meas.pad_time_s)  # a Measurement is checked
 
-    def _sliding(self, est: ObjectEstimate, raw: tuple[float, float], filt: tuple[float, float]
-                 ) -> tuple[tuple[float, float], tuple[float, float]]:
-        """With ``slip_rolling_free``, the sliding slip of eq. RS1 (:mod:`sdh_control.rolling`)
-        in place of the COP rate, for the grasp's and the placing's ticks; else the COP rate."""
-        if self.rolling is None:
-            return raw, filt
+    def _sliding(self, est: ObjectEstimate, raw: tuple[float, float], filt: tuple[float, float]):
+        """The sliding slip of eq. RS1 (:mod:`sdh_control.rolling`) with ``slip_rolling_free``, else the COP rate."""
         sl = self.slip
-        return self.rolling.update(est, raw, filt, sl.stepped, sl.inv_dt, sl.alpha)
+        return (raw, filt) if self.rolling is None else self.rolling.update(est, raw, filt, sl.stepped, sl.inv_dt, sl.alpha)
 
     # ------------------------------------------------------------------ close
     def close(self, meas: Measurement) -> tuple[ControlOutput, bool]:
@@ -287,9 +240,7 @@ class GraspController:
         est = self.estimator.estimate(meas)
         raw, filt = self._sliding(est, raw, filt)
         if not est.valid:
-            if mode is _SQUEEZE and self.config.squeeze_reclose:
-                # a light first touch on a soft item fades below the pads' threshold before
-                # the squeeze has built up: close on until both fingers feel it again
+            if mode is _SQUEEZE and self.config.squeeze_reclose:  # a light touch faded: close on
                 return self.close(meas)[0]
             tau = self.model.gravity(q)[self._fi]
             return _OUTPUT(tau, self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
@@ -323,8 +274,7 @@ class GraspController:
                 self._capture(est, q)
         pose = est.pose if external_position is None else np.array([external_position[0], external_position[1], est.pose[2]])
         res = self._computed_torque(meas, est, pose, palm_setpoint, fn_ref)
-        # lowering in the load mode (a tug's way back) the palm pushes the item onto the floor it
-        # came from: the floor, not the grip, moves it along the pads and off its desired height
+        # a tug's way back pushes the item onto the floor: the floor moves it, not a short grip
         pushed = c.load_descent_gate and mode is _LOAD and palm_setpoint[1][1] < 0.0
         if mode is not _SQUEEZE and not pushed:
             if c.constant_force_n is None:

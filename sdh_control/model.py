@@ -33,16 +33,8 @@ from sdh_control.tactile import DISTAL_PAD
 from sdh_control.validation import (UnknownNameError, require_finite, require_finite_array, require_finite_pair,
                                     require_finite_result, require_finite_vector, require_type)
 
-__all__ = [
-    "CARRIAGE_JOINTS",
-    "FINGER_JOINTS",
-    "PAD_FRAMES",
-    "PadPoint",
-    "JointLimits",
-    "FingerGeometry",
-    "HandModel",
-    "default_urdf_path",
-]
+__all__ = ["CARRIAGE_JOINTS", "FINGER_JOINTS", "PAD_FRAMES", "PadPoint", "JointLimits", "FingerGeometry", "HandModel",
+           "default_urdf_path"]
 
 CARRIAGE_JOINTS: tuple[str, ...] = ("carriage_x", "carriage_z")
 FINGER_JOINTS: tuple[str, ...] = ("f1_proximal", "f1_distal", "f2_proximal", "f2_distal")
@@ -211,8 +203,7 @@ class HandModel:
         self._q = pin.neutral(self.model)
         self._v = np.zeros(self.nv)
         self.update(self._q, self._v)
-        # the pads' u axes against their contact tangents (the normal turned +90 degrees in the
-        # (x, z) plane): -(v axis . y), the same at every q since every joint turns about y
+        # -(v axis . y): the same at every q, every joint turns about y (pad_tangent_sign)
         self._pad_tangent_sign = {pad: -1.0 if self.placement(pad).rotation[1, 2] > 0.0 else 1.0 for pad in PAD_FRAMES}
 
     @property
@@ -297,9 +288,8 @@ class HandModel:
         return self.placement(point.pad).act(point.local)
 
     def pad_tangent_sign(self, pad: str) -> float:
-        """+1 where the pad's ``u`` axis is its contact tangent (the inward normal turned by +90
-        degrees in the (x, z) plane, the contact frames' second column), -1 where it is the
-        opposite; a property of the pad frame, the same for every ``q``."""
+        """+1 where the pad's ``u`` axis is its contact tangent (the inward normal turned +90 degrees
+        in the (x, z) plane, the contact frames' 2nd column), -1 where opposite; the same at every ``q``."""
         _require_pad(pad, "pad")
         return self._pad_tangent_sign[pad]
 

@@ -249,8 +249,7 @@ class PickSequence:
         if self._tug_end is not None:
             f = out.slip_filtered
             self._tug_slid += 0.5 * (abs(f[0]) + abs(f[1])) * self.dt_s
-        if phase in GRASPED_PHASES and not (phase is _SQUEEZE and self.controller.config.squeeze_reclose):
-            # (squeezing with re-closing, the item still sits on the floor and the fingers close on it)
+        if phase in GRASPED_PHASES and not (phase is _SQUEEZE and self.controller.config.squeeze_reclose):  # (on the floor)
             lost_at = self._pad_loss(meas, t)
             if lost_at is not None:
                 self.status = Status.LOST

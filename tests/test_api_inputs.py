@@ -445,7 +445,7 @@ def test_extremum_seeking_update_refuses_nan_and_a_negative_step(kwargs, field) 
         esc.update(**args)
     assert esc.fn_ref_n == ESCParams().fn_init_n  # refused before any change
     # eq. 4-46: one step of 70 N/m * 0.02 m/s for 0.5 ms
-    assert esc.update(0.01, -0.01, 5e-4) == pytest.approx(2.45 + 70.0 * 0.02 * 5e-4, rel=1e-15)
+    assert esc.update(0.01, -0.01, 5e-4) == pytest.approx(ESCParams().fn_init_n + 70.0 * 0.02 * 5e-4, rel=1e-15)
 
 
 @pytest.mark.parametrize("kwargs, field", [

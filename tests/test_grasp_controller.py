@@ -52,8 +52,14 @@ def meas(
     return Measurement(t, q, np.zeros(6), tuple(pads))
 
 
+#: each test exercises one law: the rising gate and the feed-forward (defaults since the third
+#: change of 2026-12-18) off unless a test sets them; FN0 the default initial reference
+LAWS = dict(slip_gate_rising=False, feedforward_margin=None)
+FN0 = ControllerConfig().fn_init_n
+
+
 def grasped(hand: HandModel, **cfg) -> GraspController:
-    ctl = GraspController(hand, ControllerConfig(**cfg))
+    ctl = GraspController(hand, ControllerConfig(**(LAWS | cfg)))
     assert ctl.start_grasp(meas())
     return ctl
 
@@ -178,9 +184,9 @@ def test_squeeze_never_adapts(hand):
     for k in range(100):
         u = U0 + 0.02 * k * DT  # 20 mm/s slip on both pads
         out = ctl.grasp(meas(u=(u, u)), PALM, SQUEEZE, ramp=1.0)
-        assert out.fn_ref_n == pytest.approx(2.45, abs=1e-12)
+        assert out.fn_ref_n == pytest.approx(FN0, abs=1e-12)
     assert abs(out.slip_filtered[0]) > 0.019
-    assert ctl.esc.fn_ref_n == pytest.approx(2.45, abs=1e-12)
+    assert ctl.esc.fn_ref_n == pytest.approx(FN0, abs=1e-12)
     assert out.mass_kg == ctl.config.nominal.mass_kg
 
 
@@ -221,7 +227,8 @@ def test_esc_rate_is_gamma_times_filtered_slip(hand, speed, band):
 
 def test_load_probe_uses_gamma_load(hand):
     """At the probing gain the reference grows gamma_load / gamma times as fast as at the move
-    gain (no dead band: eq. 4-46 for both); with the default band only the move gain's step loses it."""
+    gain (no dead band: eq. 4-46 for both); with the default band (in the probe too since the
+    third change of 2026-12-18) both lose the same excess."""
     speed, n = 0.01, 200
     move = _slide(grasped(hand, slip_deadband_m_s=0.0), speed, n, mode=MOVE)
     probe = _slide(grasped(hand, slip_deadband_m_s=0.0), speed, n, mode=LOAD, probing=True)
@@ -230,8 +237,11 @@ def test_load_probe_uses_gamma_load(hand):
     g_move = move[-1].fn_ref_n - move[0].fn_ref_n
     assert probe[-1].fn_ref_n - probe[0].fn_ref_n == pytest.approx(g_move * cfg.gamma_load / cfg.gamma, rel=1e-9)
     assert plain[-1].fn_ref_n - plain[0].fn_ref_n == pytest.approx(g_move, rel=1e-9)
-    banded = _slide(grasped(hand), speed, n, mode=LOAD, probing=True)  # the default: the band spares the probe
-    assert banded[-1].fn_ref_n == probe[-1].fn_ref_n
+    banded = _slide(grasped(hand), speed, n, mode=LOAD, probing=True)
+    banded_move = _slide(grasped(hand), speed, n, mode=MOVE)
+    g_banded = banded_move[-1].fn_ref_n - banded_move[0].fn_ref_n
+    assert 0 < g_banded < g_move
+    assert banded[-1].fn_ref_n - banded[0].fn_ref_n == pytest.approx(g_banded * cfg.gamma_load / cfg.gamma, rel=1e-9)
 
 
 @settings(max_examples=25, deadline=None)
@@ -251,7 +261,7 @@ def test_esc_never_lowers_the_reference(hand, steps):
 def test_no_slip_no_adaptation(hand):
     ctl = grasped(hand)
     outs = [ctl.grasp(meas(), PALM, MOVE) for _ in range(50)]
-    assert {o.fn_ref_n for o in outs} == {2.45}
+    assert {o.fn_ref_n for o in outs} == {FN0}
     assert all(o.slip_filtered == (0.0, 0.0) for o in outs)
 
 
@@ -261,7 +271,7 @@ def test_constant_force_disables_adaptation(hand):
     assert out.fn_ref_n == pytest.approx(3.82, abs=1e-12)
     outs = _slide(ctl, 0.02, 100, mode=LOAD, probing=True) + _slide(ctl, 0.02, 100)
     assert {o.fn_ref_n for o in outs} == {3.82}
-    assert ctl.esc.fn_ref_n == 2.45  # the adaptation law is not even integrated
+    assert ctl.esc.fn_ref_n == FN0  # the adaptation law is not even integrated
 
 
 def test_esc_clamped_by_torque_limits(hand):
@@ -368,7 +378,9 @@ def test_bad_config_raises_naming_field(field, value, token):
 
 def test_config_defaults_and_dt():
     cfg = ControllerConfig()
-    assert (cfg.kp, cfg.kd, cfg.gamma, cfg.gamma_load, cfg.fn_init_n) == (100.0, 500.0, 70.0, 150.0, 2.45)
+    assert (cfg.kp, cfg.kd, cfg.gamma, cfg.gamma_load, cfg.fn_init_n) == (100.0, 500.0, 70.0, 800.0, 0.5)
+    assert (cfg.slip_rolling_free, cfg.squeeze_reclose, cfg.load_descent_gate, cfg.slip_gate_rising) == (True,) * 4
+    assert cfg.feedforward_margin == 1.1 and cfg.slip_deadband_in_probe is True
     assert cfg.constant_force_n is None and cfg.nominal == ObjectModel()
     assert cfg.dt_s == pytest.approx(1 / 2000, abs=1e-15)
     assert SlipFilterParams(cfg.slip_cutoff_hz, cfg.rate_hz).cutoff_hz == 250.0
@@ -472,7 +484,7 @@ def test_slip_dead_band_is_eq_rf4() -> None:
 def test_the_squeeze_ramps_from_the_felt_force_or_the_floor(hand, floor):
     """The squeeze's reference at ramp 0 is the felt force, but not below ``squeeze_start_min_n``
     (a light touch reported late); at ramp 1 it is fn_init; halfway, the mean (to 1e-12)."""
-    ctl = GraspController(hand, ControllerConfig(squeeze_start_min_n=floor))
+    ctl = GraspController(hand, ControllerConfig(squeeze_start_min_n=floor, fn_init_n=2.45))
     light = meas(forces=(0.1, 0.1))
     assert ctl.start_grasp(light)
     start = max(light.grip_force_n, floor)
@@ -495,4 +507,4 @@ def test_the_dead_band_can_spare_the_probe() -> None:
     both = ExtremumSeeking(ESCParams(100.0, 2.0, deadband_m_s=0.005, deadband_in_probe=True))
     assert both.update(0.008, 0.0, 0.01, gamma=300.0) == pytest.approx(2.0 + 300.0 * 0.003 * 0.01, rel=1e-12)
     assert ControllerConfig(slip_deadband_in_probe=True).esc_params.deadband_in_probe is True
-    assert ControllerConfig().esc_params.deadband_in_probe is False  # the default
+    assert ControllerConfig().esc_params.deadband_in_probe is True  # the default since the third change

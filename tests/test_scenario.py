@@ -74,14 +74,18 @@ def test_defaults_hold_the_nominal_ball_below_fn_max(nominal):
     assert list(nominal.phases) == ["settle", "close", "squeeze", "load", "transport", "hold"]
     assert list(nominal.phases.values()) == sorted(nominal.phases.values())
     m = run_metrics(nominal)
-    # peak reference within the human margin (measured ~4.14 N, f_n,max 5.74 N) and at least
-    # the kinetic minimum it needed to survive the transport (3.82 N)
+    # peak reference within the human margin (f_n,max 5.74 N) and at least the kinetic minimum
+    # it needed to survive the transport (3.82 N)
     assert m["fn_ref_peak_n"] <= BOUNDS.fn_max_n
     assert m["fn_ref_peak_n"] >= BOUNDS.fn_min_kinetic_n
-    assert m["fn_ref_final_n"] == pytest.approx(m["fn_ref_peak_n"], abs=1e-12)  # ESC never lowers
-    fn = nominal.series["fn_ref"]
-    grasp_ref = fn[nominal.series["phase"] >= PHASES.index("load")]
-    assert np.all(np.diff(grasp_ref) >= 0.0)
+    # the seeking never lowers its reference (the load phase's); in the move the applied one is
+    # the larger of it and the feed-forward kappa f_lift max(1, |g + a_z| / g) (eq. RF2), so it
+    # never drops below kappa times the lift-off's and ends at or below its peak
+    fn, phase = nominal.series["fn_ref"], nominal.series["phase"]
+    load, move = fn[phase == PHASES.index("load")], fn[phase >= PHASES.index("transport")]
+    assert np.all(np.diff(load) >= 0.0)
+    kappa = ControllerConfig().feedforward_margin
+    assert move.min() >= kappa * load[-1] - 1e-12 and move.max() > move[-1] >= move.min()
 
 
 def test_every_grasp_row_has_a_reference_and_the_squeeze_ramps_from_the_felt_force(nominal):

@@ -153,8 +153,8 @@ def test_setpoints_equal_the_trajectory(default_run):
 
 
 @pytest.mark.parametrize("slip, sliding_tugs, tugs", [
-    (0.02, 99, 6),    # 0.02 m/s x 0.4 s = 8 mm > 4 mm each tug: tug again, at most load_tugs
-    (0.005, 99, 1),   # 2 mm < 4 mm: the item followed the first tug
+    (0.02, 99, 6),    # 0.02 m/s x 0.4 s = 8 mm > 2 mm each tug: tug again, at most load_tugs
+    (0.004, 99, 1),   # 1.6 mm < 2 mm: the item followed the first tug
     (0.02, 2, 3),     # slid during the first two tugs only: a third one, then the lift
 ])
 def test_tug_repeat_rule(slip, sliding_tugs, tugs):
