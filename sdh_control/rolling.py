@@ -121,19 +121,17 @@ class RollingSlip:
         if not est.valid or kin is None:
             self.reset()
             return raw, filt
-        c = kin.object_position
-        rho, sign = [0.0, 0.0], [0.0, 0.0]
-        for i in (0, 1):
-            p, r = kin.points[i], kin.rotations[i]
-            nx, nz = float(r[0, 0]), float(r[2, 0])
-            rho[i] = (float(c[0]) - float(p[0])) * nx + (float(c[2]) - float(p[2])) * nz
-            pad = est.contacts[i].pad
-            sign[i] = self._sign[pad]
-            if not (rho[i] > 0.0 and math.isfinite(rho[i])):
-                self.reset()
-                return raw, filt
-            if stepped:
-                self._fingers[i].step(pad, math.atan2(nz, nx), rho[i], inv_dt, alpha)
+        cx, _, cz = kin.object_position.tolist()  # plain floats: a tick's few scalar operations
+        (p1x, _, p1z), (p2x, _, p2z) = kin.points.tolist()
+        (n1x, n1z), (n2x, n2z) = kin.rotations[:, ::2, 0].tolist()  # the inward normals (x, z)
+        rh = ((cx - p1x) * n1x + (cz - p1z) * n1z, (cx - p2x) * n2x + (cz - p2z) * n2z)
+        if not (0.0 < rh[0] < math.inf and 0.0 < rh[1] < math.inf):
+            self.reset()
+            return raw, filt
+        pad1, pad2 = est.contacts[0].pad, est.contacts[1].pad
         f1, f2 = self._fingers
-        rh, sg = (rho[0], rho[1]), (sign[0], sign[1])
+        if stepped:
+            f1.step(pad1, math.atan2(n1z, n1x), rh[0], inv_dt, alpha)
+            f2.step(pad2, math.atan2(n2z, n2x), rh[1], inv_dt, alpha)
+        sg = (self._sign[pad1], self._sign[pad2])
         return (sliding_slip(raw, (f1.raw, f2.raw), rh, sg), sliding_slip(filt, (f1.filt, f2.filt), rh, sg))

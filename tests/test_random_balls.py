@@ -40,3 +40,53 @@ def test_bad_ranges_and_counts_are_refused() -> None:
         RandomBallRanges(mass_kg=(1.0, 0.1))
     with pytest.raises(ValueError, match="count"):
         random_balls(0, 1)
+
+
+# ------------------------------------------------------------------ the generalisation check
+
+#: the grip issue's target on 20 seeded random balls: all held, at least 19 within f_n,max
+TARGET_HELD, TARGET_WITHIN = 20, 19
+#: measured with the defaults of the third change of 2026-12-18 (docs/results.md, RANDOM):
+#: 18 held (the 31-32 mm, 0.6 kg balls are lost at the first tug: their contact sits 3.5 mm
+#: from the distal pad's end, where the COP stops), 13 within their limit
+MEASURED_HELD, MEASURED_WITHIN = 18, 13
+
+
+@pytest.fixture(scope="module")
+def random_picks(tmp_path_factory):
+    """The 20 seeded random balls (seed 0) of RANDOM, each picked once with the defaults:
+    (held, peak measured grip from first contact / f_n,max) per ball."""
+    from sim.batch.pool import run_batch
+    from sim.config.run_config import resolve
+
+    path = random_ball_file(tmp_path_factory.mktemp("random") / "balls.toml", 20, 0)
+    configs = [resolve({"product_file": str(path), "product": pid}) for pid in random_balls(20, 0)]
+    out: dict[int, tuple[bool, float]] = {}
+    run_batch(_held_and_peak_ratio, configs, out.__setitem__, workers=2)
+    return [out[i] for i in range(len(configs))]
+
+
+def _held_and_peak_ratio(cfg) -> tuple[bool, float]:
+    """One pick: held, and the measured grip's peak from first contact over f_n,max."""
+    from sim.analysis.metrics import peak_from_first_contact, run_metrics
+    from sim.run.scenario import run_scenario
+
+    m = run_metrics(run_scenario(cfg))
+    return bool(m["held"]), (peak_from_first_contact(m) or 0.0) / m["fn_max_n"]
+
+
+@pytest.mark.slow
+def test_random_balls_hold_at_least_what_was_measured(random_picks) -> None:
+    """No regression from the measured generalisation (a count, exact: the runs are
+    deterministic): at least 18 of 20 held and 13 within f_n,max."""
+    held = sum(h for h, _ in random_picks)
+    within = sum(h and r <= 1.0 for h, r in random_picks)
+    assert held >= MEASURED_HELD and within >= MEASURED_WITHIN
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="the grip issue's target is not reached: measured 18 held, 13 within")
+def test_random_balls_all_held_and_19_within_their_limit(random_picks) -> None:
+    """The grip issue's generalisation target (strict xfail: it fails loudly once reached)."""
+    assert sum(h for h, _ in random_picks) == TARGET_HELD
+    assert sum(h and r <= 1.0 for h, r in random_picks) >= TARGET_WITHIN
