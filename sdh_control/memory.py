@@ -57,15 +57,20 @@ class ProductMemory:
     def learn(cls, sequence, previous: ProductMemory | None = None) -> ProductMemory | None:
         """The memory a finished :class:`~sdh_control.sequencer.PickSequence` leaves: its
         controller's mass estimate (frozen while placing) and the reference its transport
-        ended with (:attr:`~sdh_control.sequencer.PickSequence.fn_transport_end_n`). None if
-        the pick never carried the item to the place (lost, no grasp): such a pick learned
-        no reference that holds. ``previous``: the memory this pick started from (its count
-        goes on)."""
+        ended with (:attr:`~sdh_control.sequencer.PickSequence.fn_transport_end_n`), or the
+        seeking's own where that is lower: the feed-forward (eq. RF2) scales the seeking's
+        reference by the path's load ratio, which the next pick's path applies again, so the
+        seeking's is what the item needed at rest (without the feed-forward the two are equal).
+        None if the pick never carried the item to the place (lost, no grasp): such a pick
+        learned no reference that holds. ``previous``: the memory this pick started from (its
+        count goes on)."""
         fn = sequence.fn_transport_end_n
         if fn is None or not math.isfinite(fn) or fn <= 0.0:
             return None
-        return cls(float(sequence.controller.mass.mass_kg), float(fn),
-                   1 if previous is None else previous.picks + 1)
+        ctl = sequence.controller
+        if ctl.config.constant_force_n is None:
+            fn = min(fn, ctl.esc.fn_ref_n)
+        return cls(float(ctl.mass.mass_kg), float(fn), 1 if previous is None else previous.picks + 1)
 
 
 def start_config(config: ControllerConfig, memory: ProductMemory) -> ControllerConfig:

@@ -14,15 +14,23 @@ from sdh_control.memory import ProductMemory, start_config
 from sdh_control.sequencer import Status
 
 
-def _sequence(fn, mass=0.3, status=Status.DONE):
+def _sequence(fn, mass=0.3, status=Status.DONE, seek=math.inf, constant=None):
     return SimpleNamespace(fn_transport_end_n=fn, status=status,
-                           controller=SimpleNamespace(mass=SimpleNamespace(mass_kg=mass)))
+                           controller=SimpleNamespace(mass=SimpleNamespace(mass_kg=mass), esc=SimpleNamespace(fn_ref_n=seek),
+                                                      config=SimpleNamespace(constant_force_n=constant)))
 
 
 def test_learn_takes_the_transport_end_reference_and_the_mass_estimate():
     m = ProductMemory.learn(_sequence(4.2, 0.31))
     assert (m.mass_kg, m.fn_ref_n, m.picks) == (0.31, 4.2, 1)
     assert ProductMemory.learn(_sequence(3.0), previous=m).picks == 2
+
+
+def test_learn_takes_the_seeking_s_reference_below_the_feed_forward_s():
+    """The transport ended at 4.96 N with the feed-forward's load ratio on top of the seeking's
+    3.62 N: the memory keeps 3.62 N; a constant reference keeps the applied one."""
+    assert ProductMemory.learn(_sequence(4.96, seek=3.62)).fn_ref_n == 3.62
+    assert ProductMemory.learn(_sequence(3.82, seek=0.5, constant=3.82)).fn_ref_n == 3.82
 
 
 @pytest.mark.parametrize("fn", [None, math.nan, 0.0, -1.0])
@@ -82,5 +90,7 @@ def test_repeat_two_picks_start_the_second_from_the_first(capsys):
     descent = ControllerConfig.memory_descent
     assert second["controller"]["fn_init_n"] == pytest.approx(descent * m["memory_fn_ref_n"], rel=1e-12)
     assert second["controller"]["nominal"]["mass_kg"] == pytest.approx(m["memory_mass_kg"], rel=1e-12)
-    # without placing the memory is the hold's last reference
-    assert m["memory_fn_ref_n"] == pytest.approx(m["fn_ref_final_n"], rel=1e-12)
+    # without placing the memory is the hold's last reference, or the seeking's own below it
+    # (the feed-forward, eq. RF2, holds the applied one at kappa times the lift-off's at rest)
+    kappa = ControllerConfig.feedforward_margin
+    assert m["memory_fn_ref_n"] == pytest.approx(m["fn_ref_final_n"] / kappa, rel=1e-9)
