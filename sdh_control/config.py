@@ -56,10 +56,10 @@ class ControllerConfig:
         sinks because the mass estimate is short moves its COP the other way.
     feedforward_margin: if set, the anticipatory feed-forward of the move mode (eq. RF2 of
         :meth:`~sdh_control.grasp_controller.GraspController.grasp`): the reference found by
-        the lift-off's probe, scaled by the known path's load ratio ``|g + a_z(t)| / g`` and by
-        this margin [-]; 1.1 since the third change of 2026-12-18 (with the 0.5 N start, the
-        reference the probe found at lift-off is the item's own; 1.0 loses the pendulum);
-        None: off (the thesis').
+        the seeking (at the transport's start the lift-off's probe's), scaled by the known path's
+        load ratio ``|g + a_z(t)| / g`` and by this margin [-]; 1.0 since the third change of
+        2026-12-18 (with the 0.5 N start the reference the probe found at lift-off is close to
+        the item's own need); None: off (the thesis').
     leak_per_s: rate of the reference's leak (eq. RF3,
         :meth:`~sdh_control.extremum_seeking.ExtremumSeeking.relax`) once no slip event has
         been seen for ``secure_s`` [1/s]; toward ``fn_init_n`` while lifting and toward the
@@ -137,7 +137,7 @@ class ControllerConfig:
     slip_gate_drop_m: float | None = None
     slip_gate_rising: bool = True
     slip_gate_signed: bool = False
-    feedforward_margin: float | None = 1.1
+    feedforward_margin: float | None = 1.0
     leak_per_s: float = 0.0
     secure_s: float = 0.1
     close_speed_rad_s: float = 0.6

@@ -312,12 +312,16 @@ class GraspController:
 
     def _feedforward(self, acc_z: float) -> float:
         """Eq. RF2, the anticipatory feed-forward (thesis 7-2: the path is known, so it is known
-        when the accelerations are coming): ``f_ff = f_lift max(1, |g + a_z| / g) kappa``,
-        with ``f_lift`` the reference the lift-off's probe found (it carried the item's weight
-        with the slow lift's small accelerations), ``a_z`` the palm set-point's vertical
-        acceleration and ``kappa`` = ``feedforward_margin``. The item's mass is not needed:
-        the ratio of the loads is the path's."""
-        return self._fn_lift * max(1.0, abs(self._g + acc_z) / self._g) * self.config.feedforward_margin
+        when the accelerations are coming): ``f_ff = f_seek max(1, |g + a_z| / g) kappa``, with
+        ``f_seek`` the seeking's reference (at the transport's start, what the lift-off's probe
+        found carrying the item's weight), ``a_z`` the palm set-point's vertical acceleration
+        and ``kappa`` = ``feedforward_margin``. The item's mass is not needed: the ratio of the
+        loads is the path's. Scaling the seeking's current reference (since the third change of
+        2026-12-18; before, the lift-off's) lets a slip in the move raise the applied reference
+        at once: under a feed-forward of the lift-off's reference the seeking's rise stayed
+        hidden until it passed it (measured on the simplified net: 3.65 toward 4.9 N under the
+        feed-forward's 5.01 N while the item slid at up to 325 mm/s)."""
+        return self.esc.fn_ref_n * max(1.0, abs(self._g + acc_z) / self._g) * self.config.feedforward_margin
 
     def _computed_torque(self, meas: Measurement, est: ObjectEstimate, pose: np.ndarray, palm_setpoint,
                          fn_ref: float) -> CTResult:

@@ -136,7 +136,11 @@ class TouchdownDetector:
         one pad slide alone;
     rise_m: or the estimated item has risen this much relative to the palm since the steady
         lowering began [m] (the fallback for an item that the fingers hold without the pads
-        sliding).
+        sliding); with ``rise_window_s``, this much within the last ``rise_window_s`` [s]
+        (above the window's lowest height): the floor stops the item while the palm goes on at
+        the lowering's speed (1 mm in 0.2 s at the slowest, 5 mm/s), while the grasp's own
+        creep on the palm is slower (measured on the 0.5 kg ball: 1.6 mm/s, 1.05 mm over a
+        0.65 s lowering, detected 170 ms before the floor with the rise since the start).
     same_sign: the slip step counts only while the two filtered rates themselves have the same
         sign (both pads sliding the same way), not only their changes: an item turning in the
         grip moves the COPs in opposite directions (measured on the simplified net: -16.2 and
@@ -154,15 +158,19 @@ class TouchdownDetector:
     hold_s: float
     rise_m: float
     same_sign: bool
+    rise_window_s: float | None = None
     detected_s: float | None = field(default=None, init=False)
     reason: str | None = field(default=None, init=False)
     _ref_z: float | None = field(default=None, init=False, repr=False)
     _since: float | None = field(default=None, init=False, repr=False)
     _history: deque = field(default_factory=deque, init=False, repr=False)  # (t, eta_1,f, eta_2,f) of the last window_s
+    _lows: deque = field(default_factory=deque, init=False, repr=False)  # (t, z) rising in z: the window's minimum first
 
     def __post_init__(self) -> None:
         for name in ("slip_m_s", "window_s", "hold_s", "rise_m"):
             require_positive(getattr(self, name), name)
+        if self.rise_window_s is not None:
+            require_positive(self.rise_window_s, "rise_window_s")
         require_bool(self.same_sign, "same_sign")
 
     def update(self, t: float, slip_m_s: tuple[float, float], rel_z_m: float, steady: bool) -> bool:
@@ -182,6 +190,7 @@ class TouchdownDetector:
             self._ref_z = rel_z_m if math.isfinite(rel_z_m) else None
             self._since = None
             hist.clear()
+            self._lows.clear()
             return False
         s1, s2 = float(slip_m_s[0]), float(slip_m_s[1])
         hist.append((t, s1, s2))
@@ -199,9 +208,19 @@ class TouchdownDetector:
         else:
             self._since = None
         if math.isfinite(rel_z_m):
-            if self._ref_z is None:
-                self._ref_z = rel_z_m
-            elif rel_z_m - self._ref_z > self.rise_m:
+            if self.rise_window_s is not None:  # the window's lowest height (a monotone queue)
+                lows = self._lows
+                while lows and lows[-1][1] >= rel_z_m:
+                    lows.pop()
+                lows.append((t, rel_z_m))
+                while t - lows[0][0] > self.rise_window_s + 1e-12:
+                    lows.popleft()
+                ref = lows[0][1]
+            else:  # the height when the steady lowering began
+                if self._ref_z is None:
+                    self._ref_z = rel_z_m
+                ref = self._ref_z
+            if rel_z_m - ref > self.rise_m:
                 self.detected_s, self.reason = t, "the item rose relative to the palm"
                 return True
         return False

@@ -74,7 +74,9 @@ class SequenceConfig:
         :func:`sdh_control.placing.touchdown_slip_threshold`) over ``touchdown_window_s`` [s], for
         ``touchdown_hold_s`` [s], while the rates themselves share their sign (with
         ``touchdown_same_sign``: not an item turning in the pads); or the estimated item risen
-        by ``touchdown_rise_m`` [m] relative to the palm since the steady lowering began.
+        by ``touchdown_rise_m`` [m] relative to the palm since the steady lowering began, or
+        with ``touchdown_rise_window_s`` (0.25 s since the third change of 2026-12-18; None:
+        since the start) within that long.
     release_s: after the touch-down the palm stops and the grip force reference ramps
         linearly to zero over this time [s].
     open_rad, open_speed_rad_s: then the fingers open by this angle [rad] at this speed
@@ -119,6 +121,7 @@ class SequenceConfig:
     touchdown_window_s: float = 0.01
     touchdown_hold_s: float = 0.002
     touchdown_rise_m: float = 0.001
+    touchdown_rise_window_s: float | None = 0.25
     touchdown_same_sign: bool = False
     release_s: float = 0.2
     open_rad: float = 0.3
@@ -137,6 +140,8 @@ class SequenceConfig:
                      "retreat_speed_m_s"):
             require_positive(getattr(self, name), name)
         require_finite(self.place_floor_z_m, "place_floor_z_m")
+        if self.touchdown_rise_window_s is not None:
+            require_positive(self.touchdown_rise_window_s, "touchdown_rise_window_s")
         if self.lower_speed_min_m_s > self.lower_speed_m_s:
             raise ValueError(f"lower_speed_min_m_s ({self.lower_speed_min_m_s:g}) must not exceed lower_speed_m_s "
                              f"({self.lower_speed_m_s:g})")

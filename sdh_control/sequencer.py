@@ -325,7 +325,7 @@ class PickSequence:
                   and math.isfinite(est.radius_m) else None)
         plan = plan_lowering(t, pos, z_low, v, cfg.lower_speed_m_s, cfg.lower_accel_m_s2, bottom,
                              cfg.place_floor_z_m, cfg.lower_approach_clearance_m)
-        rest = (cfg.touchdown_window_s, cfg.touchdown_hold_s, cfg.touchdown_rise_m, cfg.touchdown_same_sign)
+        rest = (cfg.touchdown_window_s, cfg.touchdown_hold_s, cfg.touchdown_rise_m, cfg.touchdown_same_sign, cfg.touchdown_rise_window_s)
         self.touchdown = TouchdownDetector(touchdown_slip_threshold(cfg.touchdown_slip_m_s, v, cfg.lower_speed_m_s), *rest)
         self._lower_end, self._slow_from = plan.end_s, plan.slow_from_s
         if plan.trajectory is None:

@@ -380,7 +380,7 @@ def test_config_defaults_and_dt():
     cfg = ControllerConfig()
     assert (cfg.kp, cfg.kd, cfg.gamma, cfg.gamma_load, cfg.fn_init_n) == (100.0, 500.0, 70.0, 800.0, 0.5)
     assert (cfg.slip_rolling_free, cfg.squeeze_reclose, cfg.load_descent_gate, cfg.slip_gate_rising) == (True,) * 4
-    assert cfg.feedforward_margin == 1.1 and cfg.slip_deadband_in_probe is True
+    assert cfg.feedforward_margin == 1.0 and cfg.slip_deadband_in_probe is True
     assert cfg.constant_force_n is None and cfg.nominal == ObjectModel()
     assert cfg.dt_s == pytest.approx(1 / 2000, abs=1e-15)
     assert SlipFilterParams(cfg.slip_cutoff_hz, cfg.rate_hz).cutoff_hz == 250.0
@@ -429,17 +429,31 @@ def test_the_reference_leaks_toward_its_floor_and_never_rises_by_it() -> None:
     assert esc.relax(5.0, 2.0, 0.005) == esc.fn_ref_n  # a target above: no rise
 
 
-def test_feedforward_scales_the_lift_off_reference_by_the_path_load_ratio() -> None:
-    """Eq. G6: ``f_lift max(1, |g + a_z| / g) kappa``."""
+def test_feedforward_scales_the_seeking_s_reference_by_the_path_load_ratio() -> None:
+    """Eq. RF2: ``f_seek max(1, |g + a_z| / g) kappa`` (g = 9.81 m/s^2, the model's)."""
     from sdh_control.config import ControllerConfig
     from sdh_control.grasp_controller import GraspController
     from sdh_control.model import HandModel
 
     ctl = GraspController(HandModel(), ControllerConfig(feedforward_margin=1.2))
-    ctl._fn_lift = 3.0
+    ctl.esc.fn_ref_n = 3.0
     g = 9.81
     assert ctl._feedforward(2.43) == pytest.approx(3.0 * (g + 2.43) / g * 1.2, rel=1e-9)
     assert ctl._feedforward(-2.0) == pytest.approx(3.0 * 1.2, rel=1e-12)  # lighter than at rest: not below
+
+
+def test_a_slip_in_the_move_raises_the_applied_reference_at_once(hand) -> None:
+    """With the feed-forward at the path's rest (ratio 1, kappa 1) the applied reference is the
+    seeking's, and a slide raises it tick by tick as the seeking's law says (eq. RF4), not
+    only once it passes a feed-forward of the lift-off's reference."""
+    ctl = grasped(hand, feedforward_margin=1.0)
+    pairs = []  # (the applied reference, the seeking's after the tick)
+    for k in range(100):
+        u = U0 + 0.02 * k * DT
+        pairs.append((ctl.grasp(meas(u=(u, u), t=k * DT), PALM, MOVE).fn_ref_n, ctl.esc.fn_ref_n))
+    assert pairs[-1][0] > pairs[0][0] + 0.08  # 70 N/m x 2 x (20 - 6 mm/s) x 50 ms = 0.098 N, less the filter's rise
+    for (_, seek), (applied, _) in zip(pairs, pairs[1:]):
+        assert applied == pytest.approx(seek, abs=1e-12)  # each tick applies the seeking's reference
 
 
 def test_signed_gate_counts_only_the_sliding_sense(hand):

@@ -408,3 +408,28 @@ def test_placing_in_the_simulator(product):
     m_off = run_metrics(run(product=product, place=False))
     assert m_off["placed"] is None and all(m_off[k] is None for k in PLACE_KEYS)
     assert m_off["phases"]["hold"] > 0
+
+
+@pytest.mark.parametrize("window, creep_detected", [(None, True), (0.25, False)])
+def test_the_rise_within_a_window_tells_the_floor_from_the_grasp_s_creep(window, creep_detected):
+    """A grasp creeping up the palm at 1.6 mm/s (measured on the 0.5 kg ball) passes 1 mm in
+    0.63 s of a lowering: a touch-down by the rise since the start, not within 0.25 s (0.4 mm);
+    the floor stopping the item while the palm lowers at the slowest 5 mm/s is found within the
+    window either way, 1 mm after it began (to 2.5 0.5 ms ticks: the first steady sample is the reference, and the rise must pass 1 mm)."""
+    c = SequenceConfig()
+
+    def detector():
+        return TouchdownDetector(c.touchdown_slip_m_s, c.touchdown_window_s, c.touchdown_hold_s, c.touchdown_rise_m,
+                                 False, rise_window_s=window)
+
+    dt, creep = 5e-4, detector()
+    assert creep.update(0.0, (0.0, 0.0), 0.0, False) is False
+    hits = [creep.update(k * dt, (0.0, 0.0), 0.0016 * k * dt, True) for k in range(1, 1400)]
+    assert any(hits) is creep_detected
+    floor = detector()
+    floor.update(0.0, (0.0, 0.0), 0.0, False)
+    t_hit = next(k * dt for k in range(1, 2000) if floor.update(k * dt, (0.0, 0.0), 0.005 * k * dt, True))
+    assert t_hit == pytest.approx(c.touchdown_rise_m / 0.005, abs=2.5 * dt) and floor.reason == "the item rose relative to the palm"
+    assert SequenceConfig().touchdown_rise_window_s == 0.25
+    with pytest.raises(ValueError, match="rise_window_s"):
+        TouchdownDetector(0.003, 0.01, 0.002, 0.001, False, rise_window_s=0.0)

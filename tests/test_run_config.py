@@ -53,7 +53,7 @@ def test_the_thesis_preset_is_data():
                        "slip_deadband_m_s": 0.0, "squeeze_start_min_n": 0.0, "slip_deadband_in_probe": True,
                        "slip_rolling_free": False, "squeeze_reclose": False, "load_descent_gate": False,
                        "fn_init_n": 2.45, "gamma_load": 150.0, "slip_gate_rising": False, "feedforward_margin": None},
-        "sequence": {"load_phase": False, "place": False, "load_tug_slip_m": 0.004},
+        "sequence": {"load_phase": False, "place": False, "load_tug_slip_m": 0.004, "touchdown_rise_window_s": None},
     }
     t = resolve({"thesis": True})
     assert resolve({"preset": "thesis"}) == t
@@ -181,12 +181,13 @@ def test_the_former_defaults_presets_are_the_defaults_with_former_values():
     ``before_deadband`` from it in the three fields of the second change; ``previous_defaults``
     from that in the two of the first (each keeps its former run keys)."""
     r = resolve({"preset": "before_rolling"})
-    third = dict(slip_rolling_free=False, squeeze_reclose=False, load_descent_gate=False, fn_init_n=2.45,
+    third = dict(slip_rolling_free=False, squeeze_reclose=False, load_descent_gate=False, fn_init_n=2.45,  # (and 2 sequence fields)
                  gamma_load=150.0, slip_deadband_in_probe=False, slip_gate_rising=False, feedforward_margin=None)
     assert r.controller == dataclasses.replace(ControllerConfig(), **third)
     assert all(getattr(ControllerConfig(), k) != v for k, v in third.items())  # the defaults did change
     assert r.sequence.load_tug_slip_m == 0.004 and SequenceConfig().load_tug_slip_m == 0.002
-    assert dataclasses.replace(r.sequence, load_tug_slip_m=0.002) == SequenceConfig()
+    assert r.sequence.touchdown_rise_window_s is None and SequenceConfig().touchdown_rise_window_s == 0.25
+    assert dataclasses.replace(r.sequence, load_tug_slip_m=0.002, touchdown_rise_window_s=0.25) == SequenceConfig()
     c = resolve({"preset": "before_deadband"})
     second = dict(slip_deadband_m_s=0.0, squeeze_start_min_n=0.0, slip_deadband_in_probe=True)
     assert c.controller == dataclasses.replace(r.controller, **second) and c.sequence == r.sequence

@@ -310,5 +310,7 @@ def run_key(config: ScenarioConfig) -> str:
     for name in _ADDED_FLAGS:  # a run that leaves a flag added since off has the key it had before
         if not getattr(config.controller, name):
             del data["controller"][name]
+    if config.sequence.touchdown_rise_window_s is None:
+        del data["sequence"]["touchdown_rise_window_s"]  # and so does the rise since the lowering's start
     text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
