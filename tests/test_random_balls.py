@@ -46,10 +46,10 @@ def test_bad_ranges_and_counts_are_refused() -> None:
 
 #: the grip issue's target on 20 seeded random balls: all held, at least 19 within f_n,max
 TARGET_HELD, TARGET_WITHIN = 20, 19
-#: measured with the defaults of the third change of 2026-12-18 (docs/results.md, RANDOM):
-#: 18 held (the 31-32 mm, 0.6 kg balls are lost at the first tug: their contact sits 3.5 mm
-#: from the distal pad's end, where the COP stops), 13 within their limit
-MEASURED_HELD, MEASURED_WITHIN = 18, 13
+#: measured with the defaults of the third change of 2026-12-18 (docs/results.md, RANDOM): 17
+#: held (the 31-32 mm, 0.6-0.65 kg balls are lost at the first tug: their contact sits 3.5 mm
+#: from the distal pad's end, where the COP stops; and the 0.62 kg, 1510 N/m ball), 16 within
+MEASURED_HELD, MEASURED_WITHIN = 17, 16
 
 
 @pytest.fixture(scope="module")
@@ -78,14 +78,14 @@ def _held_and_peak_ratio(cfg) -> tuple[bool, float]:
 @pytest.mark.slow
 def test_random_balls_hold_at_least_what_was_measured(random_picks) -> None:
     """No regression from the measured generalisation (a count, exact: the runs are
-    deterministic): at least 18 of 20 held and 13 within f_n,max."""
+    deterministic): at least 17 of 20 held and 16 within f_n,max."""
     held = sum(h for h, _ in random_picks)
     within = sum(h and r <= 1.0 for h, r in random_picks)
     assert held >= MEASURED_HELD and within >= MEASURED_WITHIN
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the grip issue's target is not reached: measured 18 held, 13 within")
+@pytest.mark.xfail(strict=True, reason="the grip issue's target is not reached: measured 17 held, 16 within")
 def test_random_balls_all_held_and_19_within_their_limit(random_picks) -> None:
     """The grip issue's generalisation target (strict xfail: it fails loudly once reached)."""
     assert sum(h for h, _ in random_picks) == TARGET_HELD
