@@ -42,7 +42,8 @@ class ControlOutput:
     fn_ref_n: reference gripping force [N] (NaN while closing).
     slip_raw, slip_filtered: per finger, the slip the controller acts on [m/s] (2,) each: in
         the grasp modes with ``slip_rolling_free`` the sliding slip of eq. RS1
-        (:mod:`sdh_control.rolling`), otherwise (and while closing) the sum of its pads' COP rates.
+        (:mod:`sdh_control.rolling`), otherwise (while closing and placing too) the sum of its
+        pads' COP rates.
     mass_kg: the current mass estimate [kg].
     estimate: the object estimate (None while closing).
     ct: the computed-torque result (None while closing or without contact).

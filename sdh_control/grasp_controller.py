@@ -109,7 +109,8 @@ class GraspController:
         return self.slip._update(meas.time_s, meas.pads, meas.pad_time_s)  # a Measurement is checked
 
     def _sliding(self, est: ObjectEstimate, raw: tuple[float, float], filt: tuple[float, float]):
-        """The sliding slip of eq. RS1 (:mod:`sdh_control.rolling`) with ``slip_rolling_free``, else the COP rate."""
+        """The sliding slip of eq. RS1 (:mod:`sdh_control.rolling`) with ``slip_rolling_free``, else the COP
+        rate: the grasp modes' slip (the placing's touch-down watches the COP rate itself)."""
         sl = self.slip
         return (raw, filt) if self.rolling is None else self.rolling.update(est, raw, filt, sl.stepped, sl.inv_dt, sl.alpha)
 
@@ -361,8 +362,9 @@ class GraspController:
             raise RuntimeError("call start_grasp() before place()")
         raw, filt = self._slips(meas)
         q = meas.q
+        # the COP rate itself, not eq. RS1: the floor turns the pads as it takes the item over,
+        # and that rolling is the touch-down's first sign (nominal ball: 3.5 ms against 79 ms)
         est = self.estimator.estimate(meas)
-        raw, filt = self._sliding(est, raw, filt)
         fn_ref = float(fn_ref_n)
         if not est.valid:
             tau = self.model.gravity(q)[self._fi]
