@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from sdh_control.tactile import PadReading, SlipFilter, SlipFilterParams, SlipState, slip_step
+from sdh_control.tactile import PadReading, SlipFilter, SlipFilterParams, SlipState, low_pass_alpha, slip_step
 from sdh_control.validation import require_bool, require_finite
 
 __all__ = ["PadFrame", "FrameSlipFilter", "PadSlipEstimator"]
@@ -78,7 +78,7 @@ class FrameSlipFilter(SlipState):
             dt = t - self._prev_t
             if not dt > 0.0:
                 raise ValueError(f"frame_time_s must increase, got {t!r} after {self._prev_t!r}")
-            raw, filt = slip_step(self._prev, c, 1.0 / dt, self._filt, -math.expm1(-2.0 * math.pi * self.cutoff_hz * dt))
+            raw, filt = slip_step(self._prev, c, 1.0 / dt, self._filt, low_pass_alpha(self.cutoff_hz, dt))
         else:
             raw = filt = 0.0
             self._has_prev = True
@@ -95,15 +95,14 @@ class PadSlipEstimator:
     params: the slip low-pass (cut-off, and the control rate used when frames come every tick).
     """
 
-    __slots__ = ("_fixed", "_frame", "_last_t", "_raw", "_filt", "age_s", "stepped", "inv_dt", "alpha",
-                 "_fixed_inv_dt", "_fixed_alpha", "_cutoff_hz")
+    __slots__ = ("_fixed", "_frame", "_last_t", "_raw", "_filt", "age_s", "stepped", "inv_dt", "alpha", "_cutoff_hz")
 
     def __init__(self, params: SlipFilterParams) -> None:
         self._fixed = [SlipFilter(params) for _ in range(4)]
-        self._fixed_inv_dt, self._fixed_alpha, self._cutoff_hz = params.rate_hz, params.alpha, params.cutoff_hz
+        self._cutoff_hz = params.cutoff_hz
         self.stepped = False
         """Whether the last update took a new step (every tick without frames; a new frame)."""
-        self.inv_dt, self.alpha = self._fixed_inv_dt, self._fixed_alpha
+        self.inv_dt, self.alpha = params.rate_hz, params.alpha
         """The last step's ``1 / dt`` [1/s] and low-pass factor (eq. RS1 filters its rolling rate alike)."""
         self._frame = [FrameSlipFilter(params.cutoff_hz) for _ in range(4)]
         self._last_t: float | None = None
@@ -142,7 +141,7 @@ class PadSlipEstimator:
         if self.stepped:
             if self._last_t is not None:
                 dt = pad_time_s - self._last_t
-                self.inv_dt, self.alpha = 1.0 / dt, -math.expm1(-2.0 * math.pi * self._cutoff_hz * dt)
+                self.inv_dt, self.alpha = 1.0 / dt, low_pass_alpha(self._cutoff_hz, dt)
             raw = [0.0] * 4
             filt = [0.0] * 4
             for i, pad in enumerate(pads):

@@ -163,7 +163,7 @@ class PickSequence:
         require_finite_pair(palm_start, "palm_start")
         if config is not None:
             require_type(config, SequenceConfig, "config")
-        self.controller = controller
+        self.controller, self._reclose = controller, controller.config.squeeze_reclose  # its squeeze closes on
         self.config = SequenceConfig() if config is None else config
         self.dt_s = controller.config.dt_s if dt_s is None else require_positive(dt_s, "dt_s")
         self.palm_start = (float(palm_start[0]), float(palm_start[1]))
@@ -249,7 +249,7 @@ class PickSequence:
         if self._tug_end is not None:
             f = out.slip_filtered
             self._tug_slid += 0.5 * (abs(f[0]) + abs(f[1])) * self.dt_s
-        if phase in GRASPED_PHASES and not (phase is _SQUEEZE and self.controller.config.squeeze_reclose):  # (on the floor)
+        if phase in GRASPED_PHASES and not (phase is _SQUEEZE and self._reclose):  # (re-closing on the floor)
             lost_at = self._pad_loss(meas, t)
             if lost_at is not None:
                 self.status = Status.LOST

@@ -30,19 +30,8 @@ from numpy.typing import ArrayLike, NDArray
 from sdh_control.validation import (require_bool, require_finite, require_finite_array, require_finite_pair,
                                     require_nonnegative, require_positive, require_type)
 
-__all__ = [
-    "TAXEL_PITCH_M",
-    "DEFAULT_CONTACT_THRESHOLD_N",
-    "PadGeometry",
-    "DISTAL_PAD",
-    "PROXIMAL_PAD",
-    "PadReading",
-    "read_pad",
-    "SlipFilterParams",
-    "SlipState",
-    "SlipFilter",
-    "slip_step",
-]
+__all__ = ["TAXEL_PITCH_M", "DEFAULT_CONTACT_THRESHOLD_N", "PadGeometry", "DISTAL_PAD", "PROXIMAL_PAD", "PadReading",
+           "read_pad", "SlipFilterParams", "SlipState", "SlipFilter", "slip_step", "low_pass_alpha"]
 
 TAXEL_PITCH_M: float = 3.4e-3
 """Taxel pitch of the SDH's DSA 9205 pads [m] (sdh-facts.md)."""
@@ -331,8 +320,15 @@ class SlipFilterParams:
 
     @property
     def alpha(self) -> float:
-        """Smoothing factor ``1 - exp(-2 pi f_c dt)`` (exact zero-order-hold discretisation)."""
-        return -math.expm1(-2.0 * math.pi * self.cutoff_hz / self.rate_hz)
+        """Smoothing factor at the sample period: :func:`low_pass_alpha`."""
+        return low_pass_alpha(self.cutoff_hz, self.dt_s)
+
+
+def low_pass_alpha(cutoff_hz: float, dt_s: float) -> float:
+    """The first-order low-pass's factor over a step of ``dt_s`` [s], ``alpha = 1 - exp(-2 pi f_c
+    dt)`` (the exact zero-order-hold discretisation), for :func:`slip_step`: at the control rate
+    (:attr:`SlipFilterParams.alpha`) and per pad-frame interval (``pad_frames``)."""
+    return -math.expm1(-2.0 * math.pi * cutoff_hz * dt_s)
 
 
 def slip_step(prev_cop: float, cop: float, inv_dt: float, filtered: float, alpha: float) -> tuple[float, float]:

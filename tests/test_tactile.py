@@ -226,3 +226,16 @@ def test_no_spike_at_contact_and_reset_on_loss():
     assert f.update(0.005, True) == (0.0, 0.0)
     with pytest.raises(ValueError, match="cop_m"):
         f.update(float("inf"), True)
+
+
+def test_low_pass_alpha_is_the_zero_order_hold_factor() -> None:
+    """``1 - exp(-2 pi f_c dt)`` to 1e-15 for the control rate and a 33 ms frame; the control-rate
+    filter's factor is that function's at its sample period (one equation, one function)."""
+    import math
+
+    from sdh_control.tactile import SlipFilterParams, low_pass_alpha
+
+    for fc, dt in ((250.0, 5e-4), (250.0, 1.0 / 30.0), (50.0, 1e-3)):
+        assert low_pass_alpha(fc, dt) == pytest.approx(1.0 - math.exp(-2.0 * math.pi * fc * dt), abs=1e-15)
+    p = SlipFilterParams(250.0, 2000.0)
+    assert p.alpha == low_pass_alpha(250.0, p.dt_s)
