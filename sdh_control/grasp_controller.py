@@ -108,11 +108,13 @@ class GraspController:
     def _slips(self, meas: Measurement) -> tuple[tuple[float, float], tuple[float, float]]:
         return self.slip._update(meas.time_s, meas.pads, meas.pad_time_s)  # a Measurement is checked
 
-    def _sliding(self, est: ObjectEstimate, raw: tuple[float, float], filt: tuple[float, float]):
+    def _sliding(self, meas: Measurement, est: ObjectEstimate, raw: tuple[float, float], filt: tuple[float, float]):
         """The sliding slip of eq. RS1 (:mod:`sdh_control.rolling`) with ``slip_rolling_free``, else the COP
         rate: the grasp modes' slip (the placing's touch-down watches the COP rate itself)."""
         sl = self.slip
-        return (raw, filt) if self.rolling is None else self.rolling.update(est, raw, filt, sl.stepped, sl.inv_dt, sl.alpha)
+        if self.rolling is None:
+            return raw, filt
+        return self.rolling.update(est, raw, filt, sl.stepped, sl.inv_dt, sl.alpha, meas.time_s, meas.pad_time_s)
 
     # ------------------------------------------------------------------ close
     def close(self, meas: Measurement) -> tuple[ControlOutput, bool]:
@@ -239,7 +241,7 @@ class GraspController:
         raw, filt = self._slips(meas)
         q = meas.q
         est = self.estimator.estimate(meas)
-        raw, filt = self._sliding(est, raw, filt)
+        raw, filt = self._sliding(meas, est, raw, filt)
         if not est.valid:
             if mode is _SQUEEZE and self.config.squeeze_reclose:  # a light touch faded: close on
                 return self.close(meas)[0]

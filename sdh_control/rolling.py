@@ -30,13 +30,17 @@ pads in the same world direction is kept whole. Not in the thesis.
 The rolling rate ``rho_i Omega_i`` goes through the same first-order low-pass as the COP rate
 (:func:`sdh_control.tactile.slip_step`, over the same intervals: every tick, or each new pad
 frame), as the increment of a rolling coordinate ``Lambda_i = sum rho_i Delta(angle of n_i)``,
-so that the two are subtracted as equals. The joints are read every tick, so with pad frames
-the angle is the one at the tick the frame arrives (its age is not undone).
+so that the two are subtracted as equals. With pad frames the COP is the one at the frame's
+sampling time, so the angle is too: the joints are read every tick, and the pads' angles of
+the ticks since are kept until a frame sampled at or after them arrives (the angle of the last
+tick at or before the frame's sampling time; the tick the frame arrives before 2026-12-24,
+which read a finger's turn during the frame's age as a slide).
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 
 from sdh_control.estimation import ObjectEstimate
 from sdh_control.model import PAD_FRAMES, HandModel
@@ -96,26 +100,39 @@ class RollingSlip:
         read from its frames once; the planar joints do not change it).
     """
 
-    __slots__ = ("_sign", "_fingers")
+    __slots__ = ("_sign", "_fingers", "_history")
 
     def __init__(self, model: HandModel) -> None:
         require_type(model, HandModel, "model")
         self._sign = {pad: model.pad_tangent_sign(pad) for pad in PAD_FRAMES}
         self._fingers = (_RollFilter(), _RollFilter())
+        # (time, pad, angle, pad, angle) of the ticks since the newest frame (at most 8192: a stalled sensor)
+        self._history: deque[tuple[float, str, float, str, float]] = deque(maxlen=8192)
 
     def reset(self) -> None:
         """Forget the rolling history (a new grasp, or no valid estimate)."""
         for f in self._fingers:
             f.reset(None)
+        self._history.clear()
+
+    def _sampled(self, sample_time_s: float) -> tuple[float, str, float, str, float]:
+        """The kept tick at or before ``sample_time_s`` (the oldest kept one if none is), and
+        the ticks before it forgotten (the frames' sampling times only increase)."""
+        h = self._history
+        while len(h) > 1 and h[1][0] <= sample_time_s:
+            h.popleft()
+        return h[0]
 
     def update(
         self, est: ObjectEstimate, raw: tuple[float, float], filt: tuple[float, float],
-        stepped: bool, inv_dt: float, alpha: float,
+        stepped: bool, inv_dt: float, alpha: float, time_s: float = 0.0, sample_time_s: float | None = None,
     ) -> tuple[tuple[float, float], tuple[float, float]]:
         """The sliding slip (raw, filtered) [m/s] per finger for this tick's estimate and COP
         slip. ``stepped``: the slip estimator took a new step this tick (with frames: a new
         frame came), over the interval ``1 / inv_dt`` [s] with low-pass factor ``alpha``;
-        otherwise the rolling rates are held as the COP slip is. Without a valid estimate
+        otherwise the rolling rates are held as the COP slip is. ``time_s`` [s]: this tick's
+        time; ``sample_time_s`` [s]: the pad frame's sampling time (None: the pads are read
+        every tick, at this tick), where the pads' angles are taken. Without a valid estimate
         (or a contact radius that is not positive) the COP slip is returned unchanged."""
         kin = est.kinematics
         if not est.valid or kin is None:
@@ -130,8 +147,14 @@ class RollingSlip:
             return raw, filt
         pad1, pad2 = est.contacts[0].pad, est.contacts[1].pad
         f1, f2 = self._fingers
+        a1, a2 = math.atan2(n1z, n1x), math.atan2(n2z, n2x)
+        if sample_time_s is not None:  # the angles of the frame's sampling time
+            self._history.append((time_s, pad1, a1, pad2, a2))
+            if stepped:
+                _, pad1, a1, pad2, a2 = self._sampled(sample_time_s)
         if stepped:
-            f1.step(pad1, math.atan2(n1z, n1x), rh[0], inv_dt, alpha)
-            f2.step(pad2, math.atan2(n2z, n2x), rh[1], inv_dt, alpha)
+            f1.step(pad1, a1, rh[0], inv_dt, alpha)
+            f2.step(pad2, a2, rh[1], inv_dt, alpha)
+        pad1, pad2 = est.contacts[0].pad, est.contacts[1].pad
         sg = (self._sign[pad1], self._sign[pad2])
         return (sliding_slip(raw, (f1.raw, f2.raw), rh, sg), sliding_slip(filt, (f1.filt, f2.filt), rh, sg))

@@ -170,3 +170,58 @@ def test_a_slide_on_one_pad_shows_as_half_on_each() -> None:
 def test_without_a_valid_estimate_the_cop_slip_passes_unchanged(hand) -> None:
     est = ObjectEstimate(False, np.full(3, np.nan), np.full(3, np.nan), math.nan, (None, None), None)
     assert RollingSlip(hand).update(est, (0.1, 0.2), (0.3, 0.4), True, 2000.0, 0.5) == ((0.1, 0.2), (0.3, 0.4))
+
+
+def _rolling_frames(hand: HandModel, with_sampling_time: bool) -> np.ndarray:
+    """Both pads start to roll on a still ball 50 ms in (0.5 rad/s, opposite senses), seen
+    through pad frames sampled every 33 ms and delivered 33 ms late, joints every 0.5 ms tick.
+    Pure rolling: the COP along u is ``-s_i rho phi_i(t)`` at the frame's sampling time (so
+    that ``a_i = s_i eta_i + rho Omega_i = 0``). Returns the filtered sliding slip of every tick
+    after the first frame."""
+    dt, frame, delay, rho, t_on = 5e-4, 66, 66, 0.05, 0.05
+    sign = np.array([hand.pad_tangent_sign(pad) for pad in PADS])
+    c = np.array([0.0, -0.2])
+
+    def phi(t: float) -> np.ndarray:
+        return np.array([0.5, -0.5]) * max(t - t_on, 0.0)
+
+    def scene(t: float) -> dict:
+        pads = []
+        for i, alpha0 in enumerate((0.0, math.pi)):
+            n = np.array([math.cos(alpha0 + phi(t)[i]), math.sin(alpha0 + phi(t)[i])])
+            pads.append({"n": n, "p": c - rho * n})
+        return {"c": c, "pads": pads}
+
+    roll = RollingSlip(hand)
+    out = []
+    cop_prev = t_prev = None
+    eta = (0.0, 0.0)
+    for k in range(600):
+        t = k * dt
+        sampled = (k - delay) // frame * frame if k >= delay else None  # the newest delivered frame's tick
+        stepped = sampled is not None and (t_prev is None or sampled * dt > t_prev)
+        inv_dt = 1.0 / dt
+        if stepped:
+            ts = sampled * dt
+            cop = -sign * rho * phi(ts)
+            if cop_prev is not None:
+                inv_dt = 1.0 / (ts - t_prev)
+                eta = tuple((cop - cop_prev) * inv_dt)
+            cop_prev, t_prev = cop, ts
+        frame_time = None if t_prev is None else t_prev
+        res = roll.update(_estimate(scene(t)), eta, eta, stepped, inv_dt, 1.0, t,
+                          frame_time if with_sampling_time else None)[1]
+        if t_prev is not None:
+            out.append(res)
+    return np.array(out)
+
+
+def test_with_late_frames_the_pads_angles_are_taken_at_the_frame_s_sampling_time(hand) -> None:
+    """Pure rolling seen through late frames is no slide (below 1e-9 m/s at every tick) when
+    the pads' angles are those of the frame's sampling time; at the tick the frame arrives
+    (the angles 33 ms newer than the COP) the onset of the rolling reads as a slide: here 12.9
+    mm/s for a frame (the rolling of rho Omega = 25 mm/s began half-way through the frame
+    interval), above the seeking's 6 mm/s dead band."""
+    np.testing.assert_allclose(_rolling_frames(hand, True), 0.0, atol=1e-9)
+    late = np.abs(_rolling_frames(hand, False)).max()
+    assert late == pytest.approx(0.025 * 17 / 33, rel=0.01)  # rolling in 17 of the interval's 33 ms
