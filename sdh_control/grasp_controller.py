@@ -21,7 +21,8 @@ pick sequencer, :class:`sdh_control.sequencer.PickSequence`), one :class:`Contro
 
 Per tick in the grasp modes: slip filters on each pad's COP -> object estimate (pads and
 joints) -> the sliding slip (eq. RS1, :mod:`sdh_control.rolling`: the pads' rolling taken
-out; without a valid estimate in the squeeze, the fingers close on) -> slip events (re-capture the desired pose when one ends) -> computed torque with the
+out; without a valid estimate in the squeeze, the fingers close on; with pad frames, a frame
+that misses a finger keeps the last tick's torques) -> slip events (re-capture the desired pose when one ends) -> computed torque with the
 mass estimate -> extremum seeking clamped by the torque limits (opt-in: its slip gated on the
 item's height, a rising slip and the sliding sense; the reference at least the path's
 feed-forward, eq. RF2; its leak when secure, eq. RF3; none of it while a tug's way back
@@ -97,6 +98,7 @@ class GraspController:
         self._fn_lift: float | None = None  # the reference when the move began (eq. RF2)
         self._secure_s = 0.0  # time since the last slip event (eq. RF3)
         self._fn_hw = math.inf  # the hardware limit of the last tick's grasp [N]
+        self._tau_held: np.ndarray | None = None  # the last grasp tick's torques (frames: held while one misses a finger)
         self._g = -float(model.gravity_world[2])
         self.reanchors = 0
         self.fn_ref_n = math.nan
@@ -190,6 +192,7 @@ class GraspController:
         self._secure_s = 0.0
         self._slip_sum_prev = 0.0
         self._fn_hw = math.inf
+        self._tau_held = None
         if self.rolling is not None:
             self.rolling.reset()
         return True
@@ -245,7 +248,8 @@ class GraspController:
         if not est.valid:
             if mode is _SQUEEZE and self.config.squeeze_reclose:  # a light touch faded: close on
                 return self.close(meas)[0]
-            tau = self.model.gravity(q)[self._fi]
+            # a frame that misses a finger's contact: hold the last command until a newer frame
+            tau = self._tau_held if meas.pad_time_s is not None and self._tau_held is not None else self.model.gravity(q)[self._fi]
             return _OUTPUT(tau, self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
         if mode is _LOAD and self._mode is not _LOAD:
             # the item is about to leave the floor: hold it where it sits now
@@ -302,6 +306,7 @@ class GraspController:
                 self.mass.rate = c.mass_rate_load if mode is _LOAD else c.mass_rate
                 self.mass._advance(res.error[1], dt)
         self.fn_ref_n = fn_ref
+        self._tau_held = res.tau_nm
         return _OUTPUT(
             res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res,
             est.kinematics.gqm(), self.slipping,

@@ -35,7 +35,9 @@ class SequenceConfig:
         without tugs the 1 kg ball is lost at lift-off; with them every ball is held.
     excite: shake before transport (thesis 6-4).
     hold_s: hold at the place location [s] (without ``place``).
-    loss_window_s: a finger without pad contact this long means the item is lost [s].
+    loss_window_s: a finger without pad contact this long means the item is lost [s], timed by
+        the pads' frames (their sampling times: a single 33 ms frame that misses a finger is
+        no loss; with pads read every tick, the ticks').
     place: after the transport, lower the item onto the place box floor, release it and
         retreat (thesis 7-2, "Placement"; phases steady, lower, release, open, retreat) instead of
         holding it there for ``hold_s``.

@@ -336,8 +336,8 @@ class PickSequence:
         return self._trajectory.sample(t)
 
     def _pad_loss(self, meas: Measurement, t: float) -> float | None:
-        """When a finger's pads stopped feeling the item, if that is ``loss_window_s`` ago."""
-        since = self._no_contact_since
+        """When a finger's pads stopped feeling the item, if that is ``loss_window_s`` ago (in frame time)."""
+        since, t = self._no_contact_since, t if meas.pad_time_s is None else meas.pad_time_s
         for f in (1, 2):
             if meas.finger_in_contact(f):
                 since[f - 1] = None

@@ -143,6 +143,23 @@ def test_grasp_without_contact_gives_gravity_torques(hand):
     np.testing.assert_allclose(out.tau_nm, hand.gravity(Q_GRASP)[hand.finger_idx], atol=1e-12)
 
 
+def _framed(m: Measurement, frame_time_s: float) -> Measurement:
+    return Measurement(m.time_s, m.q, m.v, m.pads, pad_time_s=frame_time_s)
+
+
+def test_a_frame_that_misses_a_finger_holds_the_last_command(hand):
+    """With pad frames, a frame whose pads miss finger 2 gives no valid estimate; the fingers
+    keep the last grasp tick's torques (not gravity compensation alone, which would let a
+    held item drop for the frame's 33 ms), and the next frame with both contacts grasps again."""
+    ctl = grasped(hand)
+    held = ctl.grasp(_framed(meas(t=0.0), 0.0), PALM, MOVE).tau_nm.copy()
+    out = ctl.grasp(_framed(meas(touch=(True, False), t=0.0335), 0.033), PALM, MOVE)
+    assert out.ct is None and not out.estimate.valid
+    np.testing.assert_array_equal(out.tau_nm, held)
+    assert np.abs(held - hand.gravity(Q_GRASP)[hand.finger_idx]).max() > 1e-3  # not the gravity torques
+    back = ctl.grasp(_framed(meas(t=0.067), 0.066), PALM, MOVE)
+    assert back.ct is not None and back.estimate.valid
+
 
 @pytest.mark.parametrize("reclose", [True, False])
 def test_a_squeeze_that_lost_a_contact_closes_on(hand, reclose):

@@ -260,3 +260,30 @@ def test_grasp_pose_from_the_urdf_dimensions():
     assert x == 0.1 and z - 0.05 == pytest.approx(pose.contact_m + g.b + g.c * math.cos(pose.proximal_rad), abs=1e-12)
     th = pose.finger_angles(0.25)
     assert th == (pose.proximal_rad - 0.25, 0.25 - pose.proximal_rad, pose.proximal_rad - 0.25, 0.25 - pose.proximal_rad)
+
+
+@pytest.mark.parametrize("missing_frames, lost", [(1, False), (2, True)])
+def test_with_pad_frames_the_loss_window_is_the_frames_own_time(missing_frames, lost):
+    """SDH-2-like frames (sampled every 33 ms, delivered 33 ms late): finger 2 is missing from
+    ``missing_frames`` consecutive frames from 1.0 s. One frame is held for 33 ms of ticks but
+    spans no sampled time without contact, so it is no loss with the 20 ms window; two are 33 ms
+    of sampled time without contact, a loss, reported at the first missing frame's sampling
+    time."""
+    period, delay = 0.033, 0.033
+    gap = (1.0, 1.0 + missing_frames * period)  # the frames sampled in it miss finger 2
+
+    def frame_meas(t: float) -> Measurement:
+        ts = max(math.floor((t - delay) / period) * period, 0.0)  # the newest delivered frame
+        touch = (ts >= 0.25, ts >= 0.25 and not gap[0] <= ts < gap[1])
+        m = meas(t, touch)
+        return Measurement(m.time_s, m.q, m.v, m.pads, pad_time_s=ts)
+
+    seq = PickSequence(ScriptedController(), PALM, SequenceConfig(place=False))
+    for k in range(int(10.0 / DT)):
+        tick = seq.step(frame_meas(k * DT))
+        if tick.status is not Status.RUNNING:
+            break
+    assert tick.status is (Status.LOST if lost else Status.DONE)
+    if lost:
+        first_missing = math.ceil(1.0 / period) * period
+        assert tick.lost_at_s == pytest.approx(first_missing, abs=1e-9)
