@@ -31,6 +31,7 @@ from sdh_control.grasp_kinematics import GraspKinematics, grasp_kinematics, plan
 from sdh_control.grasp_pose import GraspPose, grasp_pose
 from sdh_control.measurement import Measurement
 from sdh_control.model import FINGER_JOINTS, PAD_FRAMES, HandModel, JointLimits, PadPoint
+from sdh_control.pad_loss import PadLossWatch
 from sdh_control.pick_path import PickAndPlacePath, Shake
 from sdh_control.profiles import TrapezoidProfile
 from sdh_control.rolling import RollingSlip, sliding_slip
@@ -75,6 +76,7 @@ __all__ = [
     "ObjectEstimator",
     "PadGeometry",
     "PadReading",
+    "PadLossWatch",
     "PalmTrajectory",
     "PalmSetpoint",
     "PickAndPlacePath",

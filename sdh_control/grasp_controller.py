@@ -22,7 +22,7 @@ pick sequencer, :class:`sdh_control.sequencer.PickSequence`), one :class:`Contro
 Per tick in the grasp modes: slip filters on each pad's COP -> object estimate (pads and
 joints) -> the sliding slip (eq. RS1, :mod:`sdh_control.rolling`: the pads' rolling taken
 out; without a valid estimate in the squeeze, the fingers close on; with pad frames, a frame
-that misses a finger keeps the last tick's torques) -> slip events (re-capture the desired pose when one ends) -> computed torque with the
+that misses a finger keeps the last valid grasp tick's torques) -> slip events (re-capture the desired pose when one ends) -> computed torque with the
 mass estimate -> extremum seeking clamped by the torque limits (opt-in: its slip gated on the
 item's height, a rising slip and the sliding sense; the reference at least the path's
 feed-forward, eq. RF2; its leak when secure, eq. RF3; none of it while a tug's way back
@@ -98,7 +98,7 @@ class GraspController:
         self._fn_lift: float | None = None  # the reference when the move began (eq. RF2)
         self._secure_s = 0.0  # time since the last slip event (eq. RF3)
         self._fn_hw = math.inf  # the hardware limit of the last tick's grasp [N]
-        self._tau_held: np.ndarray | None = None  # the last grasp tick's torques (frames: held while one misses a finger)
+        self._tau_held: np.ndarray | None = None  # the last valid grasp tick's torques (_blind_torques)
         self._g = -float(model.gravity_world[2])
         self.reanchors = 0
         self.fn_ref_n = math.nan
@@ -116,7 +116,7 @@ class GraspController:
         sl = self.slip
         if self.rolling is None:
             return raw, filt
-        return self.rolling.update(est, raw, filt, sl.stepped, sl.inv_dt, sl.alpha, meas.time_s, meas.pad_time_s)
+        return self.rolling.update(est, raw, filt, sl.stepped, sl.inv_dt, sl.alpha, meas)
 
     # ------------------------------------------------------------------ close
     def close(self, meas: Measurement) -> tuple[ControlOutput, bool]:
@@ -248,9 +248,8 @@ class GraspController:
         if not est.valid:
             if mode is _SQUEEZE and self.config.squeeze_reclose:  # a light touch faded: close on
                 return self.close(meas)[0]
-            # a frame that misses a finger's contact: hold the last command until a newer frame
-            tau = self._tau_held if meas.pad_time_s is not None and self._tau_held is not None else self.model.gravity(q)[self._fi]
-            return _OUTPUT(tau, self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
+            return _OUTPUT(self._blind_torques(meas), self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan,
+                           self.slipping)
         if mode is _LOAD and self._mode is not _LOAD:
             # the item is about to leave the floor: hold it where it sits now
             self._capture(est, q)
@@ -312,6 +311,15 @@ class GraspController:
             est.kinematics.gqm(), self.slipping,
         )
 
+    def _blind_torques(self, meas: Measurement) -> np.ndarray:
+        """The finger torques of a grasp tick without a valid estimate: with pad frames, the
+        last valid grasp tick's, until the estimate is valid again (a frame that misses a
+        finger's contact is 33 ms of a grasp the pads cannot see, not a loss: the pick's loss
+        watch decides that); with pads read every tick, gravity compensation."""
+        if meas.pad_time_s is not None and self._tau_held is not None:
+            return self._tau_held
+        return self.model.gravity(meas.q)[self._fi]
+
     def _hardware_limit(self, res: CTResult, fn_ref: float) -> float:
         """The largest reference the finger torques allow at this tick's grasp [N], kept for
         the next tick's feed-forward (eq. RF2)."""
@@ -368,16 +376,16 @@ class GraspController:
         if self.x_offset is None:
             raise RuntimeError("call start_grasp() before place()")
         raw, filt = self._slips(meas)
-        q = meas.q
         # the COP rate itself, not eq. RS1: the floor turns the pads as it takes the item over,
         # and that rolling is the touch-down's first sign (nominal ball: 3.5 ms against 79 ms)
         est = self.estimator.estimate(meas)
         fn_ref = float(fn_ref_n)
         if not est.valid:
-            tau = self.model.gravity(q)[self._fi]
-            return _OUTPUT(tau, fn_ref, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
+            return _OUTPUT(self._blind_torques(meas), fn_ref, raw, filt, self.mass.mass_kg, est, None, math.nan,
+                           self.slipping)
         res = self._computed_torque(meas, est, est.pose, palm_setpoint, fn_ref)
         self.fn_ref_n = fn_ref
+        self._tau_held = res.tau_nm
         return _OUTPUT(res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res, est.kinematics.gqm(), self.slipping)
 
     def open(self, meas: Measurement, speed_rad_s: float, opening_rad: float) -> ControlOutput:

@@ -43,7 +43,8 @@ import math
 from collections import deque
 
 from sdh_control.estimation import ObjectEstimate
-from sdh_control.model import PAD_FRAMES, HandModel
+from sdh_control.measurement import Measurement
+from sdh_control.model import PAD_FRAMES, HandModel, PadPoint
 from sdh_control.tactile import slip_step
 from sdh_control.validation import require_type
 
@@ -64,9 +65,10 @@ def sliding_slip(
 
 class _RollFilter:
     """One finger's rolling coordinate and its low-passed rate (reset when its contact pad
-    changes or the grasp is lost: the first sample after only stores)."""
+    changes or the grasp is lost: the first sample after only stores). With pad frames it also
+    keeps the finger joints of its last step's sampling time (``q``)."""
 
-    __slots__ = ("pad", "angle", "coord", "raw", "filt")
+    __slots__ = ("pad", "angle", "coord", "raw", "filt", "q", "rho")
 
     def __init__(self) -> None:
         self.reset(None)
@@ -77,18 +79,30 @@ class _RollFilter:
         self.coord = 0.0
         self.raw = 0.0
         self.filt = 0.0
+        self.q: tuple[float, ...] | None = None
+        self.rho = math.nan
 
-    def step(self, pad: str, angle: float, rho: float, inv_dt: float, alpha: float) -> None:
+    def step(self, pad: str, angle: float, rho: float, inv_dt: float, alpha: float,
+             q: tuple[float, ...] | None = None) -> None:
         if pad != self.pad or self.angle != self.angle:
             self.reset(pad)
-            self.angle = angle
+            self.angle, self.q, self.rho = angle, q, rho
             return
         d = angle - self.angle
         d -= 2.0 * math.pi * round(d / (2.0 * math.pi))  # the turn since the last step, in (-pi, pi]
-        self.angle = angle
+        self.angle, self.q, self.rho = angle, q, rho
         prev = self.coord
         self.coord = prev + rho * d
         self.raw, self.filt = slip_step(prev, self.coord, inv_dt, self.filt, alpha)
+
+    def step_blind(self, pad: str, q: tuple[float, ...], turn: tuple[float, ...], inv_dt: float, alpha: float) -> None:
+        """A frame without a valid estimate while this finger's pad still touches (its COP slip
+        goes on): a step whose angle is the last one moved on by the pad's turn since (``turn``,
+        per finger joint, from the joints ``q``), with the last contact radius."""
+        if pad != self.pad or self.q is None or self.angle != self.angle:
+            self.reset(None)
+            return
+        self.step(pad, self.angle + sum(r * (a - b) for r, a, b in zip(turn, q, self.q)), self.rho, inv_dt, alpha, q)
 
 
 class RollingSlip:
@@ -96,65 +110,93 @@ class RollingSlip:
 
     Parameters
     ----------
-    model: the hand model (the sign between each pad's ``u`` axis and its contact tangent is
-        read from its frames once; the planar joints do not change it).
+    model: the hand model. Read once: the sign between each pad's ``u`` axis and its contact
+        tangent, and each pad's turn per finger joint (the angular rate of its normal in the
+        (x, z) plane per joint rate, the y row of its frame's angular Jacobian negated: 1, -1
+        or 0, the same at every ``q``, every joint turns about y).
     """
 
-    __slots__ = ("_sign", "_fingers", "_history")
+    __slots__ = ("_sign", "_turn", "_fi", "_fingers", "_history")
 
     def __init__(self, model: HandModel) -> None:
         require_type(model, HandModel, "model")
         self._sign = {pad: model.pad_tangent_sign(pad) for pad in PAD_FRAMES}
+        self._fi = model.finger_idx
+        self._turn: dict[str, tuple[float, ...]] = {}
+        for a, b in zip(PAD_FRAMES[0::2], PAD_FRAMES[1::2]):  # each finger's two pads
+            jac = model.contact_frame_data((PadPoint(a, 0.0), PadPoint(b, 0.0)))[3]
+            for pad, row in ((a, jac[0, 4]), (b, jac[1, 4])):
+                self._turn[pad] = tuple(-float(row[j]) for j in self._fi)
         self._fingers = (_RollFilter(), _RollFilter())
-        # (time, pad, angle, pad, angle) of the ticks since the newest frame (at most 8192: a stalled sensor)
-        self._history: deque[tuple[float, str, float, str, float]] = deque(maxlen=8192)
+        # (time, finger angles) of every tick since the newest frame's sampling time, with pad
+        # frames only (at most 8192 ticks: a stalled sensor)
+        self._history: deque[tuple[float, tuple[float, ...]]] = deque(maxlen=8192)
 
     def reset(self) -> None:
-        """Forget the rolling history (a new grasp, or no valid estimate)."""
+        """Forget the rolling (a new grasp, or no valid estimate); the joints' history is kept."""
         for f in self._fingers:
             f.reset(None)
-        self._history.clear()
 
-    def _sampled(self, sample_time_s: float) -> tuple[float, str, float, str, float]:
-        """The kept tick at or before ``sample_time_s`` (the oldest kept one if none is), and
-        the ticks before it forgotten (the frames' sampling times only increase)."""
+    def _sampled(self, sample_time_s: float) -> tuple[float, ...] | None:
+        """The finger angles of the last kept tick at or before ``sample_time_s`` (None if no
+        kept tick is that old), the ticks before it forgotten (sampling times only increase)."""
         h = self._history
         while len(h) > 1 and h[1][0] <= sample_time_s:
             h.popleft()
-        return h[0]
+        return h[0][1] if h and h[0][0] <= sample_time_s else None
+
+    def _angle_then(self, pad: str, angle_now: float, q_now: tuple[float, ...], q_then: tuple[float, ...]) -> float:
+        """The pad normal's angle at the sampled tick: this tick's less the pad's turn since."""
+        return angle_now - sum(r * (a - b) for r, a, b in zip(self._turn[pad], q_now, q_then))
 
     def update(
         self, est: ObjectEstimate, raw: tuple[float, float], filt: tuple[float, float],
-        stepped: bool, inv_dt: float, alpha: float, time_s: float = 0.0, sample_time_s: float | None = None,
+        stepped: bool, inv_dt: float, alpha: float, meas: Measurement | None = None,
     ) -> tuple[tuple[float, float], tuple[float, float]]:
         """The sliding slip (raw, filtered) [m/s] per finger for this tick's estimate and COP
         slip. ``stepped``: the slip estimator took a new step this tick (with frames: a new
         frame came), over the interval ``1 / inv_dt`` [s] with low-pass factor ``alpha``;
-        otherwise the rolling rates are held as the COP slip is. ``time_s`` [s]: this tick's
-        time; ``sample_time_s`` [s]: the pad frame's sampling time (None: the pads are read
-        every tick, at this tick), where the pads' angles are taken. Without a valid estimate
-        (or a contact radius that is not positive) the COP slip is returned unchanged."""
+        otherwise the rolling rates are held as the COP slip is. ``meas``: this tick's
+        measurement; with pad frames (its ``pad_time_s``) the pads' angles are taken at the
+        frame's sampling time, from the joints of the last tick at or before it (a finger whose
+        sampled tick is no longer kept starts its rolling anew). None: the pads are read every
+        tick. Without a valid estimate (or a contact radius that is not positive) the COP slip
+        is returned unchanged."""
+        framed = meas is not None and meas.pad_time_s is not None
+        if framed:  # every tick, valid estimate or not: the joints at each frame's sampling time
+            q_now = tuple(meas.q[self._fi].tolist())
+            self._history.append((meas.time_s, q_now))
         kin = est.kinematics
-        if not est.valid or kin is None:
-            self.reset()
-            return raw, filt
-        cx, _, cz = kin.object_position.tolist()  # plain floats: a tick's few scalar operations
-        (p1x, _, p1z), (p2x, _, p2z) = kin.points.tolist()
-        (n1x, n1z), (n2x, n2z) = kin.rotations[:, ::2, 0].tolist()  # the inward normals (x, z)
-        rh = ((cx - p1x) * n1x + (cz - p1z) * n1z, (cx - p2x) * n2x + (cz - p2z) * n2z)
-        if not (0.0 < rh[0] < math.inf and 0.0 < rh[1] < math.inf):
-            self.reset()
+        rh = None
+        if est.valid and kin is not None:
+            cx, _, cz = kin.object_position.tolist()  # plain floats: a tick's few scalar operations
+            (p1x, _, p1z), (p2x, _, p2z) = kin.points.tolist()
+            (n1x, n1z), (n2x, n2z) = kin.rotations[:, ::2, 0].tolist()  # the inward normals (x, z)
+            rh = ((cx - p1x) * n1x + (cz - p1z) * n1z, (cx - p2x) * n2x + (cz - p2z) * n2z)
+            if not (0.0 < rh[0] < math.inf and 0.0 < rh[1] < math.inf):
+                rh = None
+        q_then = self._sampled(meas.pad_time_s) if framed and stepped else None
+        if rh is None:  # no grasp to roll on this tick
+            if not framed:
+                self.reset()
+            elif stepped:  # a finger whose pad still touches keeps its rolling (its COP slip goes on)
+                for f, contact in zip(self._fingers, est.contacts):
+                    if contact is None or q_then is None:
+                        f.reset(None)
+                    else:
+                        f.step_blind(contact.pad, q_then, self._turn[contact.pad], inv_dt, alpha)
             return raw, filt
         pad1, pad2 = est.contacts[0].pad, est.contacts[1].pad
         f1, f2 = self._fingers
-        a1, a2 = math.atan2(n1z, n1x), math.atan2(n2z, n2x)
-        if sample_time_s is not None:  # the angles of the frame's sampling time
-            self._history.append((time_s, pad1, a1, pad2, a2))
-            if stepped:
-                _, pad1, a1, pad2, a2 = self._sampled(sample_time_s)
         if stepped:
-            f1.step(pad1, a1, rh[0], inv_dt, alpha)
-            f2.step(pad2, a2, rh[1], inv_dt, alpha)
-        pad1, pad2 = est.contacts[0].pad, est.contacts[1].pad
+            a1, a2 = math.atan2(n1z, n1x), math.atan2(n2z, n2x)
+            if framed and q_then is None:  # no angles of that time: the next frame starts anew
+                self.reset()
+            elif framed:
+                f1.step(pad1, self._angle_then(pad1, a1, q_now, q_then), rh[0], inv_dt, alpha, q_then)
+                f2.step(pad2, self._angle_then(pad2, a2, q_now, q_then), rh[1], inv_dt, alpha, q_then)
+            else:
+                f1.step(pad1, a1, rh[0], inv_dt, alpha)
+                f2.step(pad2, a2, rh[1], inv_dt, alpha)
         sg = (self._sign[pad1], self._sign[pad2])
         return (sliding_slip(raw, (f1.raw, f2.raw), rh, sg), sliding_slip(filt, (f1.filt, f2.filt), rh, sg))

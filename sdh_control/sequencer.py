@@ -45,7 +45,9 @@ With ``place`` (the default; thesis 7-2, "Placement") the transport is followed 
                  ``Status.DONE``.
 
 From the squeeze on, a finger without pad contact for ``loss_window_s`` ends the pick
-(``Status.LOST``, with the time the contact went), until the grip is let go (the release).
+(``Status.LOST``, with the time the contact went: with pad frames, the sampling time of the
+first frame that missed it; :class:`sdh_control.pad_loss.PadLossWatch`), until the grip is let
+go (the release).
 :func:`grasp_pose` (:mod:`sdh_control.grasp_pose`) gives where the approach should leave the
 palm and fingers around an item of a given size.
 """
@@ -59,6 +61,7 @@ from typing import NamedTuple
 from sdh_control.extremum_seeking import plan_excitation
 from sdh_control.grasp_controller import ControllerMode, ControlOutput, GraspController
 from sdh_control.measurement import Measurement
+from sdh_control.pad_loss import PadLossWatch
 from sdh_control.pick_path import PickAndPlacePath, Shake
 from sdh_control.placing import Stop, TouchdownDetector, lowest_palm_z, plan_lowering, touchdown_slip_threshold, touchdown_speed
 from sdh_control.profiles import synchronised_segment
@@ -179,7 +182,7 @@ class PickSequence:
         self._next_start = -math.inf  # earliest start of a phase after the current one [s]
         self._tug_end: float | None = None  # end of the tug in progress [s]
         self._tug_slid = 0.0  # how far the pads slid along the item during it [m]
-        self._no_contact_since: list[float | None] = [None, None]
+        self._loss = PadLossWatch(self.config.loss_window_s)
         self.touchdown: TouchdownDetector | None = None  # the lowering's detector, once it began
         self._fn_hold = math.nan  # the reference the transport ended with, held while lowering [N]
         self._lower_end = math.inf  # the lowering reaches the lowest safe palm height [s]
@@ -250,7 +253,7 @@ class PickSequence:
             f = out.slip_filtered
             self._tug_slid += 0.5 * (abs(f[0]) + abs(f[1])) * self.dt_s
         if phase in GRASPED_PHASES and not (phase is _SQUEEZE and self._reclose):  # (re-closing on the floor)
-            lost_at = self._pad_loss(meas, t)
+            lost_at = self._loss.update(meas)
             if lost_at is not None:
                 self.status = Status.LOST
                 return SequenceTick(phase, mode, setpoint, out, Status.LOST, lost_at,
@@ -334,17 +337,6 @@ class PickSequence:
         if math.isfinite(plan.slow_from_s):  # the approach's detector first, eq. P2's in the slow stage
             self._slow_detector, self.touchdown = self.touchdown, TouchdownDetector(cfg.touchdown_slip_m_s, *rest)
         return self._trajectory.sample(t)
-
-    def _pad_loss(self, meas: Measurement, t: float) -> float | None:
-        """When a finger's pads stopped feeling the item, if that is ``loss_window_s`` ago (in frame time)."""
-        since, t = self._no_contact_since, t if meas.pad_time_s is None else meas.pad_time_s
-        for f in (1, 2):
-            if meas.finger_in_contact(f):
-                since[f - 1] = None
-            elif since[f - 1] is None:
-                since[f - 1] = t
-        gone = [s for s in since if s is not None and t - s >= self.config.loss_window_s]
-        return min(gone) if gone else None
 
     def _advance(self, t: float) -> None:
         """The phase transitions that depend on time alone (the close ends in :meth:`step`)."""

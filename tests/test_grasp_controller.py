@@ -161,6 +161,23 @@ def test_a_frame_that_misses_a_finger_holds_the_last_command(hand):
     assert back.ct is not None and back.estimate.valid
 
 
+def test_without_frames_or_after_a_new_grasp_a_missing_finger_gets_gravity_torques(hand):
+    """Pads read every tick: a tick that misses a finger after a valid one gives gravity
+    compensation (the contact is gone at this tick); with frames, a new grasp forgets the
+    last one's torques; and the placing holds them through such a frame too."""
+    gravity = hand.gravity(Q_GRASP)[hand.finger_idx]
+    ctl = grasped(hand)
+    ctl.grasp(meas(t=0.0), PALM, MOVE)
+    np.testing.assert_allclose(ctl.grasp(meas(touch=(True, False), t=0.0005), PALM, MOVE).tau_nm, gravity, atol=1e-12)
+    ctl = grasped(hand)
+    ctl.grasp(_framed(meas(t=0.0), 0.0), PALM, MOVE)
+    assert ctl.start_grasp(meas(t=0.01))
+    blind = ctl.grasp(_framed(meas(touch=(True, False), t=0.0335), 0.033), PALM, MOVE)
+    np.testing.assert_allclose(blind.tau_nm, gravity, atol=1e-12)
+    held = ctl.place(_framed(meas(t=0.04), 0.04), PALM, 1.0).tau_nm.copy()
+    np.testing.assert_array_equal(ctl.place(_framed(meas(touch=(True, False), t=0.08), 0.073), PALM, 1.0).tau_nm, held)
+
+
 @pytest.mark.parametrize("reclose", [True, False])
 def test_a_squeeze_that_lost_a_contact_closes_on(hand, reclose):
     """``squeeze_reclose``: squeezing without a valid estimate (finger 2's touch faded), the

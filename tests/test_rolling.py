@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 
 from sdh_control.estimation import ObjectEstimate
+from sdh_control.measurement import Measurement
 from sdh_control.grasp_kinematics import GraspKinematics
 from sdh_control.model import PAD_FRAMES, HandModel, PadPoint
 from sdh_control.rolling import RollingSlip, sliding_slip
+from sdh_control.tactile import PadReading
 
 PADS = ("f1_distal_pad", "f2_distal_pad")
 
@@ -52,7 +54,7 @@ def _true_slide(t: float, p: dict) -> np.ndarray:
     return out
 
 
-def _estimate(s: dict) -> ObjectEstimate:
+def _estimate(s: dict, pad_1: str = PADS[0]) -> ObjectEstimate:
     points = np.zeros((2, 3))
     rot = np.zeros((2, 3, 3))
     for i, pad in enumerate(s["pads"]):
@@ -62,7 +64,7 @@ def _estimate(s: dict) -> ObjectEstimate:
         rot[i, 1, 2] = -1.0
     centre = np.array([s["c"][0], 0.0, s["c"][1]])
     z = np.zeros
-    kin = GraspKinematics((PadPoint(PADS[0], 0.0), PadPoint(PADS[1], 0.0)), centre, points, rot, z((3, 4)), z((4, 4)),
+    kin = GraspKinematics((PadPoint(pad_1, 0.0), PadPoint(PADS[1], 0.0)), centre, points, rot, z((3, 4)), z((4, 4)),
                           z((4, 2)), z((2, 3)))
     return ObjectEstimate(True, np.array([centre[0], centre[2], 0.0]), z(3), math.nan, kin.contacts, kin)
 
@@ -172,12 +174,19 @@ def test_without_a_valid_estimate_the_cop_slip_passes_unchanged(hand) -> None:
     assert RollingSlip(hand).update(est, (0.1, 0.2), (0.3, 0.4), True, 2000.0, 0.5) == ((0.1, 0.2), (0.3, 0.4))
 
 
-def _rolling_frames(hand: HandModel, with_sampling_time: bool) -> np.ndarray:
+def _rolling_frames(hand: HandModel, with_sampling_time: bool = True, switch_k: int | None = None,
+                    invalid_k: int | None = None) -> np.ndarray:
     """Both pads start to roll on a still ball 50 ms in (0.5 rad/s, opposite senses), seen
     through pad frames sampled every 33 ms and delivered 33 ms late, joints every 0.5 ms tick.
     Pure rolling: the COP along u is ``-s_i rho phi_i(t)`` at the frame's sampling time (so
-    that ``a_i = s_i eta_i + rho Omega_i = 0``). Returns the filtered sliding slip of every tick
-    after the first frame."""
+    that ``a_i = s_i eta_i + rho Omega_i = 0``); the joints turn each pad by ``phi_i`` (finger
+    1's proximal joint by ``phi_1``, finger 2's by ``-phi_2``: the pads' turns per joint).
+    ``switch_k``: from that tick's frame on, finger 1's contact is on its proximal pad (that
+    frame's COP slip 0, as the pad slip estimator gives for a pad's first frame in contact);
+    ``invalid_k``: the frame delivered at that tick has no valid estimate, both pads still
+    touching (e.g. contacts that face away from each other), so the COP slip goes on. Returns the filtered
+    sliding slip of every tick after the first frame (the pads read every tick when
+    ``with_sampling_time`` is False: the angles of the arrival tick)."""
     dt, frame, delay, rho, t_on = 5e-4, 66, 66, 0.05, 0.05
     sign = np.array([hand.pad_tangent_sign(pad) for pad in PADS])
     c = np.array([0.0, -0.2])
@@ -196,6 +205,7 @@ def _rolling_frames(hand: HandModel, with_sampling_time: bool) -> np.ndarray:
     out = []
     cop_prev = t_prev = None
     eta = (0.0, 0.0)
+    switched = False
     for k in range(600):
         t = k * dt
         sampled = (k - delay) // frame * frame if k >= delay else None  # the newest delivered frame's tick
@@ -207,10 +217,16 @@ def _rolling_frames(hand: HandModel, with_sampling_time: bool) -> np.ndarray:
             if cop_prev is not None:
                 inv_dt = 1.0 / (ts - t_prev)
                 eta = tuple((cop - cop_prev) * inv_dt)
+            if switch_k is not None and k >= switch_k and not switched:
+                switched, eta = True, (0.0, eta[1])
             cop_prev, t_prev = cop, ts
-        frame_time = None if t_prev is None else t_prev
-        res = roll.update(_estimate(scene(t)), eta, eta, stepped, inv_dt, 1.0, t,
-                          frame_time if with_sampling_time else None)[1]
+        q = np.array([0.0, 0.3, phi(t)[0], 0.0, -phi(t)[1], 0.0])
+        pads = tuple(PadReading(0.0, (0.0, 0.0), False) for _ in PAD_FRAMES)
+        frame_time = None if (t_prev is None or not with_sampling_time) else t_prev
+        est = _estimate(scene(t), "f1_proximal_pad" if switched else PADS[0])
+        if invalid_k is not None and stepped and invalid_k <= k < invalid_k + frame:
+            est = ObjectEstimate(False, np.full(3, np.nan), np.full(3, np.nan), math.nan, est.contacts, None)
+        res = roll.update(est, eta, eta, stepped, inv_dt, 1.0, Measurement(t, q, np.zeros(6), pads, frame_time))[1]
         if t_prev is not None:
             out.append(res)
     return np.array(out)
@@ -218,10 +234,23 @@ def _rolling_frames(hand: HandModel, with_sampling_time: bool) -> np.ndarray:
 
 def test_with_late_frames_the_pads_angles_are_taken_at_the_frame_s_sampling_time(hand) -> None:
     """Pure rolling seen through late frames is no slide (below 1e-9 m/s at every tick) when
-    the pads' angles are those of the frame's sampling time; at the tick the frame arrives
-    (the angles 33 ms newer than the COP) the onset of the rolling reads as a slide: here 12.9
-    mm/s for a frame (the rolling of rho Omega = 25 mm/s began half-way through the frame
-    interval), above the seeking's 6 mm/s dead band."""
-    np.testing.assert_allclose(_rolling_frames(hand, True), 0.0, atol=1e-9)
-    late = np.abs(_rolling_frames(hand, False)).max()
+    the pads' angles are those of the frame's sampling time (from the joints then); at the
+    tick the frame arrives (the angles 33 ms newer than the COP) the onset of the rolling
+    reads as a slide: here 12.9 mm/s for a frame (the rolling of rho Omega = 25 mm/s began
+    17 ms before the end of the frame interval), above the seeking's 6 mm/s dead band."""
+    np.testing.assert_allclose(_rolling_frames(hand), 0.0, atol=1e-9)
+    late = np.abs(_rolling_frames(hand, with_sampling_time=False)).max()
     assert late == pytest.approx(0.025 * 17 / 33, rel=0.01)  # rolling in 17 of the interval's 33 ms
+
+
+def test_a_change_of_contact_pad_or_a_frame_without_estimate_reads_no_slide(hand) -> None:
+    """The same pure rolling while finger 1's contact moves to its proximal pad (a frame that
+    arrives 150 ms in: its rolling starts anew from the sampled angles), or while one frame
+    (110 ms in) gives no valid estimate with both pads touching (the rolling moves on by the
+    pads' turns and the last contact radius): the sliding slip stays below 1e-9 m/s (the
+    tick without an estimate gives the COP slip itself, as every such tick does)."""
+    np.testing.assert_allclose(_rolling_frames(hand, switch_k=300), 0.0, atol=1e-9)
+    out = _rolling_frames(hand, invalid_k=220)
+    blind = 264 - 66  # the tick the frame without an estimate arrives (ticks after: valid again)
+    np.testing.assert_allclose(out[blind], 0.025, rtol=1e-9)  # no estimate: the COP slip as it is
+    np.testing.assert_allclose(np.delete(out, blind, axis=0), 0.0, atol=1e-9)
