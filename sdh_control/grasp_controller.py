@@ -22,7 +22,8 @@ pick sequencer, :class:`sdh_control.sequencer.PickSequence`), one :class:`Contro
 Per tick in the grasp modes: slip filters on each pad's COP -> object estimate (pads and
 joints) -> the sliding slip (eq. RS1, :mod:`sdh_control.rolling`: the pads' rolling taken
 out; without a valid estimate in the squeeze, the fingers close on; with pad frames, a frame
-that misses a finger keeps the last valid grasp tick's torques) -> slip events (re-capture the desired pose when one ends) -> computed torque with the
+that misses a finger keeps the last valid grasp tick's torques) -> slip events (re-capture the
+desired pose when one ends) -> computed torque with the
 mass estimate -> extremum seeking clamped by the torque limits (opt-in: its slip gated on the
 item's height, a rising slip and the sliding sense; the reference at least the path's
 feed-forward, eq. RF2; its leak when secure, eq. RF3; none of it while a tug's way back
@@ -317,7 +318,7 @@ class GraspController:
         finger's contact is 33 ms of a grasp the pads cannot see, not a loss: the pick's loss
         watch decides that); with pads read every tick, gravity compensation."""
         if meas.pad_time_s is not None and self._tau_held is not None:
-            return self._tau_held
+            return self._tau_held.copy()  # each output owns its torques
         return self.model.gravity(meas.q)[self._fi]
 
     def _hardware_limit(self, res: CTResult, fn_ref: float) -> float:

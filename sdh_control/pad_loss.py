@@ -12,6 +12,11 @@ need two clocks:
   first missed it arrived (no newer frame came to say otherwise).
 
 With pads read every tick both clocks are the ticks, and the rule is the window alone.
+
+The watch also tells the pads' sensing lag as the frames show it (:attr:`PadLossWatch.lag_s`):
+the newest frame's age when it arrived plus the interval since the frame before, how long a
+slide can go on before a frame shows it (the pick's paced lift-off, eq. L1 of
+:class:`sdh_control.sequence_config.SequenceConfig`).
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ class PadLossWatch:
     loss_window_s: how long a finger may feel nothing [s].
     """
 
-    __slots__ = ("window_s", "_since_frame", "_since_tick", "_last_frame_s", "_frame_dt_s")
+    __slots__ = ("window_s", "_since_frame", "_since_tick", "_last_frame_s", "_frame_dt_s", "_arrival_age_s")
 
     def __init__(self, loss_window_s: float) -> None:
         self.window_s = require_positive(loss_window_s, "loss_window_s")
@@ -38,16 +43,29 @@ class PadLossWatch:
         self._since_tick: list[float | None] = [None, None]  # the tick it arrived
         self._last_frame_s: float | None = None
         self._frame_dt_s = 0.0  # the last interval between two frames' sampling times
+        self._arrival_age_s = 0.0  # the newest frame's age on arrival
+
+    @property
+    def lag_s(self) -> float:
+        """The newest frame's age on arrival plus the last frame interval [s] (0 with pads read
+        every tick, or before any frame)."""
+        return self._arrival_age_s + self._frame_dt_s
+
+    def clock(self, meas: Measurement) -> None:
+        """Follow the frames' timing (:attr:`lag_s`) on a tick that asks for no verdict."""
+        frame = meas.pad_time_s
+        if frame is not None and (self._last_frame_s is None or frame > self._last_frame_s):
+            if self._last_frame_s is not None:
+                self._frame_dt_s = frame - self._last_frame_s
+            self._arrival_age_s = meas.time_s - frame
+            self._last_frame_s = frame
 
     def update(self, meas: Measurement) -> float | None:
-        """This tick's verdict: None while the item is felt (or not yet long enough missed),
-        else the time the contact went (the first frame's sampling time that missed it)."""
+        """This tick's verdict (and :meth:`clock`): None while the item is felt (or not yet long
+        enough missed), else the time the contact went (the first frame's sampling time that missed it)."""
+        self.clock(meas)
         tick = meas.time_s
         frame = tick if meas.pad_time_s is None else meas.pad_time_s
-        if meas.pad_time_s is not None:
-            if self._last_frame_s is not None and frame > self._last_frame_s:
-                self._frame_dt_s = frame - self._last_frame_s
-            self._last_frame_s = frame
         gone = None
         w = self.window_s
         for f in (0, 1):

@@ -33,6 +33,18 @@ class SequenceConfig:
         4 mm before). The pads slide back on the way down, so the
         probing adaptation stays on the pads. 0 switches it off. Measured (docs/results.md):
         without tugs the 1 kg ball is lost at lift-off; with them every ball is held.
+    load_tug_unseen_m: eq. L1, the lift-off paced by the pads' sensing lag: with pad frames
+        that come late (the lag ``D``, the newest frame's age on arrival plus the frame interval,
+        as the frames show it: :attr:`sdh_control.pad_loss.PadLossWatch.lag_s`), each tug and
+        the lift are slowed by ``k = max(1, v D / load_tug_unseen_m)``, ``v = a T / 4`` the
+        tug's peak speed: the tug's period times ``k``, its acceleration over ``k^2`` (the same
+        height), the lift's speed over ``k``. The probe raises the reference while the pads slide
+        at ``v``, and a slide it does not see yet for ``D`` carries the reference about
+        ``2 gamma_load v D`` beyond what stops it; this bounds ``v D`` [m]. 5 mm makes an SDH-2
+        (30 frames/s, 33 ms late, ``D`` 66 ms) tug at half speed. With pads read every tick
+        ``D`` is 0 and ``k`` 1. None (the default): off. Opt-in since 2026-12-24: measured with
+        SDH-2 frames at 5 mm it halves the median peak grip but holds fewer items
+        (docs/results.md, "The lift-off's probe under SDH-2 frames").
     excite: shake before transport (thesis 6-4).
     hold_s: hold at the place location [s] (without ``place``).
     loss_window_s: a finger without pad contact this long means the item is lost [s], timed by
@@ -98,6 +110,7 @@ class SequenceConfig:
     load_tug_accel_m_s2: float = 1.5
     load_tug_period_s: float = 0.4
     load_tug_slip_m: float = 0.002
+    load_tug_unseen_m: float | None = None
     excite: bool = False
     hold_s: float = 0.5
     loss_window_s: float = 0.02
@@ -142,8 +155,9 @@ class SequenceConfig:
                      "retreat_speed_m_s"):
             require_positive(getattr(self, name), name)
         require_finite(self.place_floor_z_m, "place_floor_z_m")
-        if self.touchdown_rise_window_s is not None:
-            require_positive(self.touchdown_rise_window_s, "touchdown_rise_window_s")
+        for name in ("touchdown_rise_window_s", "load_tug_unseen_m"):
+            if getattr(self, name) is not None:
+                require_positive(getattr(self, name), name)
         if self.lower_speed_min_m_s > self.lower_speed_m_s:
             raise ValueError(f"lower_speed_min_m_s ({self.lower_speed_min_m_s:g}) must not exceed lower_speed_m_s "
                              f"({self.lower_speed_m_s:g})")

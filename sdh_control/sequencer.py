@@ -127,7 +127,7 @@ class SequenceTick(NamedTuple):
     setpoint: the palm's :class:`~sdh_control.trajectory.PalmSetpoint` (position [m], velocity [m/s], acceleration [m/s^2]).
     output: the controller's output (its ``tau_nm`` go to the fingers); None with ``Status.DONE`` (not called).
     status: RUNNING, or how the sequence ended on this tick.
-    lost_at_s: with LOST or NO_GRASP, when the item was lost [s].
+    lost_at_s: with LOST or NO_GRASP, when the item was lost [s] (frames: the first missing frame's sampling time).
     reason: with LOST or NO_GRASP, one line saying why.
     """
 
@@ -256,8 +256,9 @@ class PickSequence:
             lost_at = self._loss.update(meas)
             if lost_at is not None:
                 self.status = Status.LOST
-                return SequenceTick(phase, mode, setpoint, out, Status.LOST, lost_at,
-                                    "a finger lost contact with the item")
+                return SequenceTick(phase, mode, setpoint, out, Status.LOST, lost_at, "a finger lost contact with the item")
+        elif phase is _SQUEEZE:
+            self._loss.clock(meas)  # the frames' lag for the lift-off (eq. L1)
         return SequenceTick(phase, mode, setpoint, out, Status.RUNNING)
 
     def _place_step(self, meas: Measurement, t: float, setpoint: PalmSetpoint
@@ -338,6 +339,12 @@ class PickSequence:
             self._slow_detector, self.touchdown = self.touchdown, TouchdownDetector(cfg.touchdown_slip_m_s, *rest)
         return self._trajectory.sample(t)
 
+    def _pace(self) -> float:
+        """Eq. L1: the lift-off's slow-down ``max(1, v D / load_tug_unseen_m)``, ``v = a T / 4`` (SequenceConfig)."""
+        cfg, lag = self.config, self._loss.lag_s
+        off = cfg.load_tug_unseen_m is None or lag <= 0.0  # 1 with pads read every tick
+        return 1.0 if off else max(1.0, 0.25 * cfg.load_tug_accel_m_s2 * cfg.load_tug_period_s * lag / cfg.load_tug_unseen_m)
+
     def _advance(self, t: float) -> None:
         """The phase transitions that depend on time alone (the close ends in :meth:`step`)."""
         cfg = self.config
@@ -354,14 +361,15 @@ class PickSequence:
             if self._tug_end is not None and self._tug_slid > cfg.load_tug_slip_m and self.tugs < cfg.load_tugs:
                 # the pads slid along the item during the last tug: it did not follow; tug
                 # again (the pads slide back on the way down, so the adaptation stays on them)
-                tug = Shake(self.palm_start, (0.0, 1.0), cfg.load_tug_accel_m_s2, cfg.load_tug_period_s, 1, t)
+                k = self._pace()
+                tug = Shake(self.palm_start, (0.0, 1.0), cfg.load_tug_accel_m_s2 / (k * k), cfg.load_tug_period_s * k, 1, t)
                 self._trajectory = PalmTrajectory(phases=((t, tug),))
                 self._tug_end, self._tug_slid = t + tug.duration, 0.0
                 self.tugs += 1
                 self._lift_end, self._t_end = math.inf, math.inf
             else:
                 self._tug_end = None
-                self._trajectory, starts, self._lift_end = _palm_plan(cfg, t, self.palm_start)
+                self._trajectory, starts, self._lift_end = _palm_plan(cfg, t, self.palm_start, self._pace())
                 self._t_end = math.inf if cfg.place else self._trajectory.t_end
                 if phase is _SQUEEZE:
                     self.phase = next(iter(starts))
@@ -378,9 +386,9 @@ class PickSequence:
             self._next_start = min((st for p, st in self._starts.items() if order[p] > now), default=math.inf)
 
 
-def _palm_plan(cfg: SequenceConfig, t0: float, start: tuple[float, float]) -> tuple[PalmTrajectory, dict[Phase, float], float]:
-    """The palm's motion after the squeeze (or the tugs): [load lift, pause] [shake] path [hold], back to back
-    (placing plans its own); returns it, the start time of each phase and the end of the lift (-1 without one) [s]."""
+def _palm_plan(cfg: SequenceConfig, t0: float, start: tuple[float, float], pace: float) -> tuple[PalmTrajectory, dict, float]:
+    """The palm's motion after the squeeze (or the tugs): [load lift at 1 / pace of its speed (eq. L1), pause] [shake]
+    path [hold], back to back (placing plans its own); returns it, each phase's start and the lift's end (-1: none) [s]."""
     segments = []
     starts: dict[Phase, float] = {}
     t = t0
@@ -389,7 +397,7 @@ def _palm_plan(cfg: SequenceConfig, t0: float, start: tuple[float, float]) -> tu
     if cfg.load_phase:
         starts[_LOAD] = t
         top = (start[0], start[1] + cfg.load_lift_m)
-        lift = synchronised_segment(start, top, a_path=0.5, v_path=cfg.load_speed_m_s)
+        lift = synchronised_segment(start, top, a_path=0.5, v_path=cfg.load_speed_m_s / pace)
         segments.append((t, lift))
         t += lift.duration
         lift_end = t

@@ -21,7 +21,8 @@ def _meas(t: float, touch2: bool, frame_s: float | None) -> Measurement:
     return Measurement(t, np.zeros(6), np.zeros(6), pads, pad_time_s=frame_s)
 
 
-def _first_loss(missing: tuple[float, float], framed: bool, stall_after_s: float = math.inf) -> tuple[float, float] | None:
+def _first_loss(missing: tuple[float, float], framed: bool,
+                stall_after_s: float = math.inf) -> tuple[float, float] | None:
     """Finger 2 missing from the samples taken in ``missing`` (every tick, or SDH-2-like
     frames); frames stop after ``stall_after_s`` of sampling time. Returns (tick, lost_at)."""
     watch = PadLossWatch(WINDOW)

@@ -287,3 +287,32 @@ def test_with_pad_frames_the_loss_window_is_the_frames_own_time(missing_frames, 
     if lost:
         first_missing = math.ceil(1.0 / period) * period
         assert tick.lost_at_s == pytest.approx(first_missing, abs=1e-9)
+
+
+def test_with_late_frames_the_tugs_and_the_lift_are_paced_by_the_lag():
+    """Eq. L1: frames every 33 ms, 33 ms late (lag D = 66 ms as the frames show it) slow the
+    first tug by k = max(1, a T / 4 * D / 5 mm) = 1.98: its period times k, its acceleration
+    over k^2 (the same 15 mm height); pads read every tick leave it as configured, and so does
+    the default (off)."""
+    period, delay = 0.033, 0.033
+    cfg = SequenceConfig(place=False, load_tug_unseen_m=0.005)
+
+    def tug_of(framed: bool):
+        seq = PickSequence(ScriptedController(), PALM, cfg)
+        for k in range(int(3.0 / DT)):
+            t = k * DT
+            m = meas(t, (t >= 0.25, t >= 0.25))
+            if framed:
+                m = Measurement(m.time_s, m.q, m.v, m.pads, pad_time_s=max(math.floor((t - delay) / period) * period, 0.0))
+            seq.step(m)
+            if seq.phase is Phase.LOAD:
+                return seq.trajectory.phases[0][1]
+        raise AssertionError("no tug")
+
+    plain, paced = tug_of(False), tug_of(True)
+    assert (plain.period_s, plain.accel) == (cfg.load_tug_period_s, cfg.load_tug_accel_m_s2)
+    k = 0.25 * cfg.load_tug_accel_m_s2 * cfg.load_tug_period_s * (period + delay) / cfg.load_tug_unseen_m
+    assert paced.period_s == pytest.approx(cfg.load_tug_period_s * k, rel=0.02)  # the lag to within a tick
+    assert paced.accel * paced.period_s ** 2 == pytest.approx(plain.accel * plain.period_s ** 2, rel=1e-12)
+    cfg = SequenceConfig(place=False)
+    assert cfg.load_tug_unseen_m is None and tug_of(True).period_s == cfg.load_tug_period_s

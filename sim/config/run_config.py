@@ -310,7 +310,8 @@ def run_key(config: ScenarioConfig) -> str:
     for name in _ADDED_FLAGS:  # a run that leaves a flag added since off has the key it had before
         if not getattr(config.controller, name):
             del data["controller"][name]
-    if config.sequence.touchdown_rise_window_s is None:
-        del data["sequence"]["touchdown_rise_window_s"]  # and so does the rise since the lowering's start
+    for name in ("touchdown_rise_window_s", "load_tug_unseen_m"):  # and so do the rise since the lowering's
+        if getattr(config.sequence, name) is None:                   # start and the unpaced lift-off
+            del data["sequence"][name]
     text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
