@@ -99,7 +99,7 @@ class GraspController:
         self._fn_lift: float | None = None  # the reference when the move began (eq. RF2)
         self._secure_s = 0.0  # time since the last slip event (eq. RF3)
         self._fn_hw = math.inf  # the hardware limit of the last tick's grasp [N]
-        self._tau_held: np.ndarray | None = None  # the last valid grasp tick's torques (_blind_torques)
+        self._held: tuple[np.ndarray, float] | None = None  # the last valid grasp tick's torques, reference
         self._g = -float(model.gravity_world[2])
         self.reanchors = 0
         self.fn_ref_n = math.nan
@@ -193,7 +193,7 @@ class GraspController:
         self._secure_s = 0.0
         self._slip_sum_prev = 0.0
         self._fn_hw = math.inf
-        self._tau_held = None
+        self._held = None
         if self.rolling is not None:
             self.rolling.reset()
         return True
@@ -248,8 +248,9 @@ class GraspController:
         raw, filt = self._sliding(meas, est, raw, filt)
         if not est.valid:
             if mode is _SQUEEZE and self.config.squeeze_reclose:  # a light touch faded: close on
+                self._held = None  # the fingers move on: nothing to hold
                 return self.close(meas)[0]
-            return _OUTPUT(self._blind_torques(meas), self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan,
+            return _OUTPUT(self._blind_torques(meas, self.fn_ref_n), self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan,
                            self.slipping)
         if mode is _LOAD and self._mode is not _LOAD:
             # the item is about to leave the floor: hold it where it sits now
@@ -306,19 +307,20 @@ class GraspController:
                 self.mass.rate = c.mass_rate_load if mode is _LOAD else c.mass_rate
                 self.mass._advance(res.error[1], dt)
         self.fn_ref_n = fn_ref
-        self._tau_held = res.tau_nm
+        self._held = (res.tau_nm, fn_ref)
         return _OUTPUT(
             res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res,
             est.kinematics.gqm(), self.slipping,
         )
 
-    def _blind_torques(self, meas: Measurement) -> np.ndarray:
-        """The finger torques of a grasp tick without a valid estimate: with pad frames, the
-        last valid grasp tick's, until the estimate is valid again (a frame that misses a
-        finger's contact is 33 ms of a grasp the pads cannot see, not a loss: the pick's loss
-        watch decides that); with pads read every tick, gravity compensation."""
-        if meas.pad_time_s is not None and self._tau_held is not None:
-            return self._tau_held.copy()  # each output owns its torques
+    def _blind_torques(self, meas: Measurement, fn_ref: float) -> np.ndarray:
+        """The finger torques of a grasp tick without a valid estimate at the reference ``fn_ref``:
+        with pad frames, the last valid grasp tick's, until the estimate is valid again (a frame
+        that misses a finger's contact is 33 ms of a grasp the pads cannot see, not a loss: the
+        pick's loss watch decides that), unless the reference asked for is below that tick's (the
+        release's ramp: the grip is being let go); with pads read every tick, gravity compensation."""
+        if meas.pad_time_s is not None and self._held is not None and fn_ref >= self._held[1]:
+            return self._held[0].copy()  # each output owns its torques
         return self.model.gravity(meas.q)[self._fi]
 
     def _hardware_limit(self, res: CTResult, fn_ref: float) -> float:
@@ -382,11 +384,11 @@ class GraspController:
         est = self.estimator.estimate(meas)
         fn_ref = float(fn_ref_n)
         if not est.valid:
-            return _OUTPUT(self._blind_torques(meas), fn_ref, raw, filt, self.mass.mass_kg, est, None, math.nan,
+            return _OUTPUT(self._blind_torques(meas, fn_ref), fn_ref, raw, filt, self.mass.mass_kg, est, None, math.nan,
                            self.slipping)
         res = self._computed_torque(meas, est, est.pose, palm_setpoint, fn_ref)
         self.fn_ref_n = fn_ref
-        self._tau_held = res.tau_nm
+        self._held = (res.tau_nm, fn_ref)
         return _OUTPUT(res.tau_nm, fn_ref, raw, filt, self.mass.mass_kg, est, res, est.kinematics.gqm(), self.slipping)
 
     def open(self, meas: Measurement, speed_rad_s: float, opening_rad: float) -> ControlOutput:

@@ -9,7 +9,8 @@ need two clocks:
   finger is no loss (it spans no sampled time without contact) and two are;
 - the ticks, for a sensor that stops delivering: a loss when a finger has been without
   contact for ``loss_window_s`` plus the last frame interval of ticks since the frame that
-  first missed it arrived (no newer frame came to say otherwise).
+  first missed it arrived (no newer frame came to say otherwise); not before the watch has
+  seen two frames (no interval known yet).
 
 With pads read every tick both clocks are the ticks, and the rule is the window alone.
 
@@ -75,6 +76,8 @@ class PadLossWatch:
             if self._since_frame[f] is None:
                 self._since_frame[f], self._since_tick[f] = frame, tick
             s = self._since_frame[f]
-            if frame - s >= w or tick - self._since_tick[f] >= w + self._frame_dt_s:
+            # the ticks decide too once the frames' interval is known (pads read every tick: always)
+            stalled = (meas.pad_time_s is None or self._frame_dt_s > 0.0) and tick - self._since_tick[f] >= w + self._frame_dt_s
+            if frame - s >= w or stalled:
                 gone = s if gone is None else min(gone, s)
         return gone

@@ -31,10 +31,13 @@ The rolling rate ``rho_i Omega_i`` goes through the same first-order low-pass as
 (:func:`sdh_control.tactile.slip_step`, over the same intervals: every tick, or each new pad
 frame), as the increment of a rolling coordinate ``Lambda_i = sum rho_i Delta(angle of n_i)``,
 so that the two are subtracted as equals. With pad frames the COP is the one at the frame's
-sampling time, so the angle is too: the joints are read every tick, and the pads' angles of
-the ticks since are kept until a frame sampled at or after them arrives (the angle of the last
-tick at or before the frame's sampling time; the tick the frame arrives before 2026-12-24,
-which read a finger's turn during the frame's age as a slide).
+sampling time, so the angle is too. The joints are read every tick, and the finger joints of
+every tick since the newest frame's sampling time are kept; a pad's angle at a frame's sampling
+time is this tick's less the pad's turn since the last kept tick at or before it (each pad
+turns by 1, -1 or 0 per finger joint). Before 2026-12-24 the angle was the arrival tick's, which
+read a finger's turn during the frame's age as a slide. A frame without a valid estimate, while
+a finger's pad still touches (its COP slip goes on), steps that finger's rolling blind: its
+angle moved on by the joints, with the last contact radius.
 """
 
 from __future__ import annotations
@@ -165,6 +168,8 @@ class RollingSlip:
         framed = meas is not None and meas.pad_time_s is not None
         if framed:  # every tick, valid estimate or not: the joints at each frame's sampling time
             q_now = tuple(meas.q[self._fi].tolist())
+            if self._history and meas.time_s < self._history[-1][0]:
+                self._history.clear()  # a clock that started again (a new pick): no older ticks
             self._history.append((meas.time_s, q_now))
         kin = est.kinematics
         rh = None

@@ -43,13 +43,14 @@ class SequenceConfig:
         ``2 gamma_load v D`` beyond what stops it; this bounds ``v D`` [m]. 5 mm makes an SDH-2
         (30 frames/s, 33 ms late, ``D`` 66 ms) tug at half speed. With pads read every tick
         ``D`` is 0 and ``k`` 1. None (the default): off. Opt-in since 2026-12-24: measured with
-        SDH-2 frames at 5 mm it halves the median peak grip but holds fewer items
+        SDH-2 frames at 5 mm it lowers the median peak grip by about 40 % but holds fewer items
         (docs/results.md, "The lift-off's probe under SDH-2 frames").
     excite: shake before transport (thesis 6-4).
     hold_s: hold at the place location [s] (without ``place``).
     loss_window_s: a finger without pad contact this long means the item is lost [s], timed by
         the pads' frames (their sampling times: a single 33 ms frame that misses a finger is
-        no loss; with pads read every tick, the ticks').
+        no loss; with pads read every tick, the ticks'), or, when frames stop coming, this
+        plus the last frame interval of ticks (:class:`sdh_control.pad_loss.PadLossWatch`).
     place: after the transport, lower the item onto the place box floor, release it and
         retreat (thesis 7-2, "Placement"; phases steady, lower, release, open, retreat) instead of
         holding it there for ``hold_s``.

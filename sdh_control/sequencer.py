@@ -44,7 +44,7 @@ With ``place`` (the default; thesis 7-2, "Placement") the transport is followed 
 12. ``retreat``  the palm rises by ``retreat_m``, the fingers held open (``OPEN``); then
                  ``Status.DONE``.
 
-From the squeeze on, a finger without pad contact for ``loss_window_s`` ends the pick
+From the squeeze on (with ``squeeze_reclose``, the load), a finger without pad contact for ``loss_window_s`` ends the pick
 (``Status.LOST``, with the time the contact went: with pad frames, the sampling time of the
 first frame that missed it; :class:`sdh_control.pad_loss.PadLossWatch`), until the grip is let
 go (the release).
@@ -257,8 +257,8 @@ class PickSequence:
             if lost_at is not None:
                 self.status = Status.LOST
                 return SequenceTick(phase, mode, setpoint, out, Status.LOST, lost_at, "a finger lost contact with the item")
-        elif phase is _SQUEEZE:
-            self._loss.clock(meas)  # the frames' lag for the lift-off (eq. L1)
+        elif phase is _CLOSE or phase is _SQUEEZE:
+            self._loss.clock(meas)  # the frames' timing (their lag for eq. L1) before the watch begins
         return SequenceTick(phase, mode, setpoint, out, Status.RUNNING)
 
     def _place_step(self, meas: Measurement, t: float, setpoint: PalmSetpoint

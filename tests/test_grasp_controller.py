@@ -175,7 +175,23 @@ def test_without_frames_or_after_a_new_grasp_a_missing_finger_gets_gravity_torqu
     blind = ctl.grasp(_framed(meas(touch=(True, False), t=0.0335), 0.033), PALM, MOVE)
     np.testing.assert_allclose(blind.tau_nm, gravity, atol=1e-12)
     held = ctl.place(_framed(meas(t=0.04), 0.04), PALM, 1.0).tau_nm.copy()
-    np.testing.assert_array_equal(ctl.place(_framed(meas(touch=(True, False), t=0.08), 0.073), PALM, 1.0).tau_nm, held)
+    blind = ctl.place(_framed(meas(touch=(True, False), t=0.08), 0.073), PALM, 1.0).tau_nm
+    np.testing.assert_array_equal(blind, held)
+    assert blind is not ctl.place(_framed(meas(touch=(True, False), t=0.081), 0.073), PALM, 1.0).tau_nm  # each its own
+    # the release's ramp asks for less than the held tick's reference: the grip is let go
+    ramp = ctl.place(_framed(meas(touch=(True, False), t=0.09), 0.073), PALM, 0.5).tau_nm
+    np.testing.assert_allclose(ramp, gravity, atol=1e-12)
+
+
+def test_a_squeeze_that_closes_on_forgets_the_held_torques(hand):
+    """With frames, a squeeze tick that closes on (a touch faded) moves the fingers: a later
+    frame without an estimate in the load gets gravity compensation, not the torques from
+    before the fingers closed on."""
+    ctl = grasped(hand)
+    ctl.grasp(_framed(meas(t=0.0), 0.0), PALM, SQUEEZE)
+    ctl.grasp(_framed(meas(touch=(True, False), t=0.0335), 0.033), PALM, SQUEEZE)  # closes on
+    out = ctl.grasp(_framed(meas(touch=(True, False), t=0.067), 0.066), PALM, LOAD)
+    np.testing.assert_allclose(out.tau_nm, hand.gravity(Q_GRASP)[hand.finger_idx], atol=1e-12)
 
 
 @pytest.mark.parametrize("reclose", [True, False])

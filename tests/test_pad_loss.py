@@ -70,3 +70,27 @@ def test_frames_that_stop_coming_after_a_missing_one_are_a_loss():
 def test_bad_window_is_refused():
     with pytest.raises(ValueError, match="loss_window_s"):
         PadLossWatch(0.0)
+
+
+def test_the_lag_is_the_newest_frame_s_age_on_arrival_plus_the_frame_interval():
+    """0 before any frame and with pads read every tick; the first frame's age once it arrives;
+    then its age plus the interval since the frame before (33 + 33 ms here)."""
+    watch = PadLossWatch(WINDOW)
+    assert watch.lag_s == 0.0
+    watch.clock(_meas(0.1, True, None))
+    assert watch.lag_s == 0.0
+    watch.clock(_meas(0.1, True, 0.1 - DELAY))
+    assert watch.lag_s == pytest.approx(DELAY, abs=1e-12)
+    watch.update(_meas(0.1 + PERIOD, True, 0.1 - DELAY + PERIOD))
+    assert watch.lag_s == pytest.approx(DELAY + PERIOD, abs=1e-12)
+
+
+def test_before_a_frame_interval_is_known_only_the_frames_decide():
+    """The watch's first frame misses finger 2 and the next, 33 ms later, feels it again: no
+    loss (the ticks' fallback waits for a known frame interval, else it would call the 20 ms
+    window a loss before the second frame came)."""
+    watch = PadLossWatch(WINDOW)
+    for k in range(200):
+        t = 1.0 + k * DT
+        frame = 1.0 - DELAY if t < 1.0 + PERIOD else 1.0 - DELAY + PERIOD
+        assert watch.update(_meas(t, frame > 1.0 - DELAY, frame)) is None

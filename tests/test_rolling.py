@@ -181,8 +181,11 @@ def _rolling_frames(hand: HandModel, with_sampling_time: bool = True, switch_k: 
     Pure rolling: the COP along u is ``-s_i rho phi_i(t)`` at the frame's sampling time (so
     that ``a_i = s_i eta_i + rho Omega_i = 0``); the joints turn each pad by ``phi_i`` (finger
     1's proximal joint by ``phi_1``, finger 2's by ``-phi_2``: the pads' turns per joint).
-    ``switch_k``: from that tick's frame on, finger 1's contact is on its proximal pad (that
-    frame's COP slip 0, as the pad slip estimator gives for a pad's first frame in contact);
+    ``switch_k``: finger 1's rolling comes from both its joints, half each (its distal pad turns
+    by ``phi_1``, its proximal pad by half of it; the distal joint stops 20 ms after that tick,
+    so a wrong pad's turn per joint would read 5.3 mm/s), and from the frame delivered at that tick on
+    its contact is on its proximal pad (that frame's COP slip 0, as the pad slip estimator gives
+    for a pad's first frame in contact), which then rolls at half the rate;
     ``invalid_k``: the frame delivered at that tick has no valid estimate, both pads still
     touching (e.g. contacts that face away from each other), so the COP slip goes on. Returns the filtered
     sliding slip of every tick after the first frame (the pads read every tick when
@@ -194,10 +197,11 @@ def _rolling_frames(hand: HandModel, with_sampling_time: bool = True, switch_k: 
     def phi(t: float) -> np.ndarray:
         return np.array([0.5, -0.5]) * max(t - t_on, 0.0)
 
-    def scene(t: float) -> dict:
+    def scene(t: float, half_1: bool = False) -> dict:
         pads = []
         for i, alpha0 in enumerate((0.0, math.pi)):
-            n = np.array([math.cos(alpha0 + phi(t)[i]), math.sin(alpha0 + phi(t)[i])])
+            turn = phi(t)[i] * (0.5 if (half_1 and i == 0) else 1.0)
+            n = np.array([math.cos(alpha0 + turn), math.sin(alpha0 + turn)])
             pads.append({"n": n, "p": c - rho * n})
         return {"c": c, "pads": pads}
 
@@ -213,17 +217,20 @@ def _rolling_frames(hand: HandModel, with_sampling_time: bool = True, switch_k: 
         inv_dt = 1.0 / dt
         if stepped:
             ts = sampled * dt
-            cop = -sign * rho * phi(ts)
+            first_switched = switch_k is not None and k >= switch_k and not switched
+            switched = switched or first_switched
+            cop = -sign * rho * phi(ts) * np.array([0.5 if switched else 1.0, 1.0])
             if cop_prev is not None:
                 inv_dt = 1.0 / (ts - t_prev)
-                eta = tuple((cop - cop_prev) * inv_dt)
-            if switch_k is not None and k >= switch_k and not switched:
-                switched, eta = True, (0.0, eta[1])
+                eta = (0.0 if first_switched else (cop[0] - cop_prev[0]) * inv_dt, (cop[1] - cop_prev[1]) * inv_dt)
             cop_prev, t_prev = cop, ts
-        q = np.array([0.0, 0.3, phi(t)[0], 0.0, -phi(t)[1], 0.0])
+        split = switch_k is not None  # finger 1's two joints share its turn
+        # (its distal joint stops 20 ms after the switch: only the proximal pad's own turn is right then)
+        q2 = 0.5 * phi(min(t, switch_k * dt + 0.02))[0] if split else 0.0
+        q = np.array([0.0, 0.3, phi(t)[0] * (0.5 if split else 1.0), q2, -phi(t)[1], 0.0])
         pads = tuple(PadReading(0.0, (0.0, 0.0), False) for _ in PAD_FRAMES)
         frame_time = None if (t_prev is None or not with_sampling_time) else t_prev
-        est = _estimate(scene(t), "f1_proximal_pad" if switched else PADS[0])
+        est = _estimate(scene(t, switched), "f1_proximal_pad" if switched else PADS[0])
         if invalid_k is not None and stepped and invalid_k <= k < invalid_k + frame:
             est = ObjectEstimate(False, np.full(3, np.nan), np.full(3, np.nan), math.nan, est.contacts, None)
         res = roll.update(est, eta, eta, stepped, inv_dt, 1.0, Measurement(t, q, np.zeros(6), pads, frame_time))[1]
@@ -244,8 +251,9 @@ def test_with_late_frames_the_pads_angles_are_taken_at_the_frame_s_sampling_time
 
 
 def test_a_change_of_contact_pad_or_a_frame_without_estimate_reads_no_slide(hand) -> None:
-    """The same pure rolling while finger 1's contact moves to its proximal pad (a frame that
-    arrives 150 ms in: its rolling starts anew from the sampled angles), or while one frame
+    """The same pure rolling while finger 1's contact moves to its proximal pad, which turns at
+    half its distal pad's rate (a frame that arrives 150 ms in: its rolling starts anew from
+    the sampled angles, with that pad's own turn per joint), or while one frame
     (110 ms in) gives no valid estimate with both pads touching (the rolling moves on by the
     pads' turns and the last contact radius): the sliding slip stays below 1e-9 m/s (the
     tick without an estimate gives the COP slip itself, as every such tick does)."""

@@ -297,7 +297,8 @@ def test_with_late_frames_the_tugs_and_the_lift_are_paced_by_the_lag():
     period, delay = 0.033, 0.033
     cfg = SequenceConfig(place=False, load_tug_unseen_m=0.005)
 
-    def tug_of(framed: bool):
+    def tug_of(framed: bool, lift: bool = False):
+        """The first tug (or, with ``lift``, the lift after it: no slip, so one tug)."""
         seq = PickSequence(ScriptedController(), PALM, cfg)
         for k in range(int(3.0 / DT)):
             t = k * DT
@@ -305,8 +306,9 @@ def test_with_late_frames_the_tugs_and_the_lift_are_paced_by_the_lag():
             if framed:
                 m = Measurement(m.time_s, m.q, m.v, m.pads, pad_time_s=max(math.floor((t - delay) / period) * period, 0.0))
             seq.step(m)
-            if seq.phase is Phase.LOAD:
-                return seq.trajectory.phases[0][1]
+            segment = None if seq.trajectory is None else seq.trajectory.phases[0][1]
+            if seq.phase is Phase.LOAD and (not lift or not isinstance(segment, Shake)):
+                return segment
         raise AssertionError("no tug")
 
     plain, paced = tug_of(False), tug_of(True)
@@ -314,5 +316,9 @@ def test_with_late_frames_the_tugs_and_the_lift_are_paced_by_the_lag():
     k = 0.25 * cfg.load_tug_accel_m_s2 * cfg.load_tug_period_s * (period + delay) / cfg.load_tug_unseen_m
     assert paced.period_s == pytest.approx(cfg.load_tug_period_s * k, rel=0.02)  # the lag to within a tick
     assert paced.accel * paced.period_s ** 2 == pytest.approx(plain.accel * plain.period_s ** 2, rel=1e-12)
+    top = (PALM[0], PALM[1] + cfg.load_lift_m)  # the lift at the speed over k
+    expected = synchronised_segment(PALM, top, a_path=0.5, v_path=cfg.load_speed_m_s / k).duration
+    assert tug_of(True, lift=True).duration == pytest.approx(expected, rel=0.02)
+    assert tug_of(False, lift=True).duration == synchronised_segment(PALM, top, a_path=0.5, v_path=cfg.load_speed_m_s).duration
     cfg = SequenceConfig(place=False)
     assert cfg.load_tug_unseen_m is None and tug_of(True).period_s == cfg.load_tug_period_s
