@@ -250,8 +250,9 @@ class GraspController:
             if mode is _SQUEEZE and self.config.squeeze_reclose:  # a light touch faded: close on
                 self._held = None  # the fingers move on: nothing to hold
                 return self.close(meas)[0]
-            return _OUTPUT(self._blind_torques(meas, self.fn_ref_n), self.fn_ref_n, raw, filt, self.mass.mass_kg, est, None, math.nan,
-                           self.slipping)
+            fn = self.fn_ref_n
+            tau = self._blind_torques(meas, fn)
+            return _OUTPUT(tau, fn, raw, filt, self.mass.mass_kg, est, None, math.nan, self.slipping)
         if mode is _LOAD and self._mode is not _LOAD:
             # the item is about to leave the floor: hold it where it sits now
             self._capture(est, q)

@@ -77,7 +77,8 @@ class PadLossWatch:
                 self._since_frame[f], self._since_tick[f] = frame, tick
             s = self._since_frame[f]
             # the ticks decide too once the frames' interval is known (pads read every tick: always)
-            stalled = (meas.pad_time_s is None or self._frame_dt_s > 0.0) and tick - self._since_tick[f] >= w + self._frame_dt_s
+            known = meas.pad_time_s is None or self._frame_dt_s > 0.0
+            stalled = known and tick - self._since_tick[f] >= w + self._frame_dt_s
             if frame - s >= w or stalled:
                 gone = s if gone is None else min(gone, s)
         return gone

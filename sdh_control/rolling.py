@@ -51,7 +51,7 @@ from sdh_control.model import PAD_FRAMES, HandModel, PadPoint
 from sdh_control.tactile import slip_step
 from sdh_control.validation import require_type
 
-__all__ = ["sliding_slip", "RollingSlip"]
+__all__ = ["sliding_slip", "pad_turn", "RollingSlip"]
 
 
 def sliding_slip(
@@ -64,6 +64,13 @@ def sliding_slip(
     a2 = sign[1] * eta[1] + roll_rate[1]
     k = (rho[0] * a1 + rho[1] * a2) / (rho[0] * rho[0] + rho[1] * rho[1])
     return sign[0] * (a1 - rho[0] * k), sign[1] * (a2 - rho[1] * k)
+
+
+def pad_turn(turn: tuple[float, ...], q_from: tuple[float, ...], q_to: tuple[float, ...]) -> float:
+    """How far a pad's normal turned in the (x, z) plane between two finger-joint states [rad]:
+    ``sum_j turn_j (q_to,j - q_from,j)``, ``turn`` the pad's turn per finger joint (1, -1 or 0:
+    every joint turns about y, so the angle is linear in the joints)."""
+    return sum(r * (b - a) for r, a, b in zip(turn, q_from, q_to))
 
 
 class _RollFilter:
@@ -105,7 +112,7 @@ class _RollFilter:
         if pad != self.pad or self.q is None or self.angle != self.angle:
             self.reset(None)
             return
-        self.step(pad, self.angle + sum(r * (a - b) for r, a, b in zip(turn, q, self.q)), self.rho, inv_dt, alpha, q)
+        self.step(pad, self.angle + pad_turn(turn, self.q, q), self.rho, inv_dt, alpha, q)
 
 
 class RollingSlip:
@@ -150,7 +157,7 @@ class RollingSlip:
 
     def _angle_then(self, pad: str, angle_now: float, q_now: tuple[float, ...], q_then: tuple[float, ...]) -> float:
         """The pad normal's angle at the sampled tick: this tick's less the pad's turn since."""
-        return angle_now - sum(r * (a - b) for r, a, b in zip(self._turn[pad], q_now, q_then))
+        return angle_now - pad_turn(self._turn[pad], q_then, q_now)
 
     def update(
         self, est: ObjectEstimate, raw: tuple[float, float], filt: tuple[float, float],
